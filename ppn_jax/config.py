@@ -1,0 +1,364 @@
+"""The one configuration type: fields, YAML loading, command-line overrides and validation.
+
+Every field carries its help text and its kind:
+
+- ``static``: a compile-time constant (a shape, a count, a choice of code path). Changing it recompiles.
+- ``traced``: a number that enters the compiled program as an array (`HyperParams`), so it can differ per
+  vmapped agent without recompiling.
+- ``host``: used only by the command on the host (paths, display).
+
+`validate` checks everything before anything is compiled and raises `ConfigError` with one sentence naming
+the field, the value and what is accepted; the command turns that into exit code 2.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import typing
+from dataclasses import dataclass, field
+from typing import Any
+
+import yaml
+
+TASKS = (
+    "hopper",
+    "walker2d",
+    "swimmer",
+    "halfcheetah",
+    "inverted_pendulum",
+    "inverted_double_pendulum",
+    "humanoid",
+    "ant",
+    "toy_balance",
+)
+ALGOS = ("ppn", "ppo2")
+NETWORKS = ("ppn", "baselines")
+STD_MODES = ("schedule", "learned")
+CLIPPING_SCHEMES = ("grounded", "ungrounded", "none")
+REGRESSION_LOSSES = ("huber", "squared")
+
+# Defaults that depend on the algorithm: a PPN field left as None takes its value from here.
+PPN_DEFAULT_DEPTH = 2
+PPN_DEFAULT_ALPHA_R = 1.0  # not given by the paper; TreeQN's value
+
+
+class ConfigError(ValueError):
+    """A configuration value that is not accepted; the message is one sentence for the user."""
+
+
+def _field(default, kind: str, help: str, **kwargs):
+    return field(default=default, metadata={"kind": kind, "help": help, **kwargs})
+
+
+@dataclass(frozen=True)
+class Config:
+    """Everything a run needs. Defaults are the paper's (OpenAI baselines PPO2 on MuJoCo) unless noted."""
+
+    # --- task and algorithm -------------------------------------------------------------------------------
+    task: str = _field("inverted_pendulum", "static", f"Environment: one of {', '.join(TASKS)}.")
+    algo: str = _field("ppn", "static", "Algorithm: 'ppn' or 'ppo2' (PPN with alpha_r=0, d_pi=1, d_v=0).")
+    network: str = _field(
+        "ppn",
+        "static",
+        "Network: 'ppn' (encoder + transition + heads, 128 tanh; PPO2 uses its encoder and heads) or "
+        "'baselines' (separate 64x64 tanh actor and critic, PPO2 only).",
+    )
+    hidden_size: int = _field(128, "static", "Width of every hidden layer and of the abstract state (ppn network).")
+    episode_length: int = _field(1000, "static", "Time limit of an episode in env steps (a cut there is a truncation).")
+
+    # --- sizes ----------------------------------------------------------------------------------------------
+    num_envs: int = _field(64, "static", "Environments stepped in parallel per agent.")
+    unroll_length: int = _field(32, "static", "Steps per environment per iteration (n); a batch is num_envs * this.")
+    num_minibatches: int = _field(32, "static", "Minibatches per epoch; must divide num_envs * unroll_length.")
+    num_epochs: int = _field(10, "static", "Passes over each batch (K).")
+    total_steps: int = _field(
+        1_000_000, "static", "Env steps per agent; rounded up to whole chunks of iterations_per_chunk iterations."
+    )
+    iterations_per_chunk: int = _field(
+        10, "static", "Iterations compiled into one call; the host logs and shows progress between chunks."
+    )
+
+    # --- PPN depths and coefficients ---------------------------------------------------------------------
+    depth: int | None = _field(None, "static", "PPN depth d for all heads (default 2); ppo2 takes no depth.")
+    d_pi: int | None = _field(None, "static", "Policy depth (default: depth); ppo2 uses 1.")
+    d_v: int | None = _field(None, "static", "Value depth (default: depth); ppo2 uses 0.")
+    d_r: int | None = _field(None, "static", "Reward depth (default: depth); ppo2 uses 0.")
+    alpha_v: float = _field(0.5, "traced", "Value-loss coefficient.")
+    alpha_r: float | None = _field(None, "traced", "Reward-loss coefficient (ppn default 1.0); ppo2 uses 0.")
+    alpha_h: float = _field(0.0, "traced", "Entropy coefficient.")
+    clipping: str = _field(
+        "grounded", "static", "PPN clipping scheme: 'grounded', 'ungrounded' or 'none' (heads unclipped)."
+    )
+    regression_loss: str = _field("huber", "static", "Value and reward loss h: 'huber' (delta 1) or 'squared' (d^2/2).")
+
+    # --- optimisation ---------------------------------------------------------------------------------------
+    learning_rate: float = _field(3e-4, "traced", "Adam learning rate at the start of the run.")
+    anneal_lr: bool = _field(True, "static", "Anneal the learning rate linearly to 0 over the run.")
+    max_grad_norm: float = _field(0.5, "traced", "Global gradient-norm clip.")
+    gamma: float = _field(0.99, "traced", "Discount factor.")
+    gae_lambda: float = _field(0.95, "traced", "GAE lambda.")
+    clip_eps: float = _field(0.2, "traced", "Clip range of the policy ratio (and of the heads unless set below).")
+    value_clip_eps: float | None = _field(None, "traced", "Clip range of the value head (default: clip_eps).")
+    reward_clip_eps: float | None = _field(None, "traced", "Clip range of the reward head (default: clip_eps).")
+    normalize_advantages: bool = _field(True, "static", "Standardise advantages over each batch.")
+
+    # --- policy standard deviation ------------------------------------------------------------------------
+    std_mode: str = _field(
+        "schedule",
+        "static",
+        "'schedule': std decays exponentially from sigma_start to sigma_end over the run (the paper's f_Sigma); "
+        "'learned': a state-independent log-std parameter.",
+    )
+    sigma_start: float = _field(0.5, "traced", "Policy std at the start of the schedule (PPO's Roboschool -0.7).")
+    sigma_end: float = _field(0.2, "traced", "Policy std at the end of the schedule (PPO's Roboschool -1.6).")
+    init_log_std: float = _field(0.0, "traced", "Initial learned log-std (std_mode 'learned').")
+
+    # --- normalisation ---------------------------------------------------------------------------------------
+    normalize_observations: bool = _field(True, "static", "Running observation normalisation (frozen per iteration).")
+    normalize_rewards: bool = _field(True, "static", "Scale rewards by the running std of the discounted return.")
+    obs_clip: float = _field(10.0, "traced", "Clip of normalised observations.")
+    reward_clip: float = _field(10.0, "traced", "Clip of scaled rewards.")
+
+    # --- run --------------------------------------------------------------------------------------------------
+    seed: int = _field(0, "host", "Seed of the first agent; agent k uses seed + k.")
+    seeds: int = _field(1, "host", "Independent agents trained in one compiled program (vmap over seeds).")
+    run_dir: str = _field("runs", "host", "Folder under which each run gets its own directory.")
+    run_name: str | None = _field(None, "host", "Name of the run directory (default: task_algo_time).")
+    tensorboard: bool = _field(False, "host", "Also write TensorBoard event files (seed 0's metrics).")
+    progress: bool = _field(True, "host", "Show a live progress line.")
+
+    # --- derived values ---------------------------------------------------------------------------------------
+    @property
+    def batch_size(self) -> int:
+        return self.num_envs * self.unroll_length
+
+    @property
+    def minibatch_size(self) -> int:
+        return self.batch_size // self.num_minibatches
+
+    @property
+    def num_iterations(self) -> int:
+        per_chunk = self.iterations_per_chunk * self.batch_size
+        chunks = -(-self.total_steps // per_chunk)
+        return chunks * self.iterations_per_chunk
+
+    @property
+    def num_chunks(self) -> int:
+        return self.num_iterations // self.iterations_per_chunk
+
+    @property
+    def depths(self) -> tuple[int, int, int]:
+        """(d_pi, d_v, d_r) after the algorithm's defaults."""
+        if self.algo == "ppo2":
+            return 1, 0, 0
+        d = PPN_DEFAULT_DEPTH if self.depth is None else self.depth
+        return (
+            d if self.d_pi is None else self.d_pi,
+            d if self.d_v is None else self.d_v,
+            d if self.d_r is None else self.d_r,
+        )
+
+    @property
+    def num_states(self) -> int:
+        """Abstract states s^0..s^{S-1} the depth rollout needs: policy at d_pi, value at d_v + 1, reward at d_r."""
+        d_pi, d_v, d_r = self.depths
+        return max(d_pi, d_v + 1, d_r)
+
+    @property
+    def reward_coef(self) -> float:
+        if self.algo == "ppo2":
+            return 0.0
+        return PPN_DEFAULT_ALPHA_R if self.alpha_r is None else self.alpha_r
+
+    def replace(self, **changes) -> Config:
+        return dataclasses.replace(self, **changes)
+
+
+FIELDS = {f.name: f for f in dataclasses.fields(Config)}
+
+
+def field_kind(name: str) -> str:
+    return FIELDS[name].metadata["kind"]
+
+
+def field_help(name: str) -> str:
+    return FIELDS[name].metadata["help"]
+
+
+def _base_type(name: str) -> type:
+    """The scalar type of a field (int, float, bool, str), unwrapping `X | None`."""
+    hint = typing.get_type_hints(Config)[name]
+    args = [a for a in typing.get_args(hint) if a is not type(None)]
+    return args[0] if args else hint
+
+
+def _optional(name: str) -> bool:
+    return type(None) in typing.get_args(typing.get_type_hints(Config)[name])
+
+
+def coerce(name: str, value: Any) -> Any:
+    """Turn a YAML or command-line value into the field's type, or raise ConfigError."""
+    if name not in FIELDS:
+        raise ConfigError(f"unknown config field '{name}'; accepted fields: {', '.join(FIELDS)}.")
+    kind = _base_type(name)
+    if value is None or (isinstance(value, str) and value.lower() in ("none", "null")):
+        if _optional(name):
+            return None
+        raise ConfigError(f"{name} must be given a {kind.__name__}, not none.")
+    if kind is bool:
+        if isinstance(value, bool):
+            return value
+        if isinstance(value, str) and value.lower() in ("true", "yes", "1", "false", "no", "0"):
+            return value.lower() in ("true", "yes", "1")
+        raise ConfigError(f"{name}={value!r} is not accepted; expected true or false.")
+    if kind is int:
+        if isinstance(value, bool):
+            raise ConfigError(f"{name}={value!r} is not accepted; expected a whole number.")
+        try:
+            number = float(value)
+        except (TypeError, ValueError):
+            number = float("nan")
+        if not number.is_integer():
+            raise ConfigError(f"{name}={value!r} is not accepted; expected a whole number.")
+        return int(number)
+    if kind is float:
+        try:
+            return float(value)
+        except (TypeError, ValueError):
+            raise ConfigError(f"{name}={value!r} is not accepted; expected a number.") from None
+    return str(value)
+
+
+def from_dict(values: dict[str, Any], base: Config | None = None) -> Config:
+    base = base or Config()
+    return base.replace(**{k: coerce(k, v) for k, v in values.items()})
+
+
+def load_yaml(path: str, base: Config | None = None) -> Config:
+    try:
+        with open(path) as f:
+            values = yaml.safe_load(f)
+    except FileNotFoundError:
+        raise ConfigError(f"config file {path} does not exist.") from None
+    except yaml.YAMLError as e:
+        raise ConfigError(f"config file {path} does not parse as YAML ({str(e).splitlines()[0]}).") from None
+    if values is None:
+        values = {}
+    if not isinstance(values, dict):
+        raise ConfigError(f"config file {path} must hold a mapping of field: value, not a {type(values).__name__}.")
+    return from_dict(values, base)
+
+
+def to_dict(config: Config) -> dict[str, Any]:
+    return dataclasses.asdict(config)
+
+
+def save_yaml(config: Config, path: str) -> None:
+    with open(path, "w") as f:
+        yaml.safe_dump(to_dict(config), f, sort_keys=False)
+
+
+def _check(ok: bool, message: str) -> None:
+    if not ok:
+        raise ConfigError(message)
+
+
+def _choice(config: Config, name: str, choices: tuple[str, ...]) -> None:
+    value = getattr(config, name)
+    _check(value in choices, f"{name}={value!r} is not accepted; expected one of {', '.join(choices)}.")
+
+
+def _positive(config: Config, name: str) -> None:
+    value = getattr(config, name)
+    _check(value is None or value > 0, f"{name}={value} is not accepted; it must be greater than 0.")
+
+
+def _non_negative(config: Config, name: str) -> None:
+    value = getattr(config, name)
+    _check(value is None or value >= 0, f"{name}={value} is not accepted; it must be 0 or more.")
+
+
+def _unit_interval(config: Config, name: str) -> None:
+    value = getattr(config, name)
+    _check(0.0 <= value <= 1.0, f"{name}={value} is not accepted; it must lie in [0, 1].")
+
+
+def validate(config: Config) -> Config:
+    """Check every field; return the config unchanged or raise ConfigError with one sentence."""
+    _choice(config, "task", TASKS)
+    _choice(config, "algo", ALGOS)
+    _choice(config, "network", NETWORKS)
+    _choice(config, "clipping", CLIPPING_SCHEMES)
+    _choice(config, "regression_loss", REGRESSION_LOSSES)
+    _choice(config, "std_mode", STD_MODES)
+    for name in (
+        "hidden_size", "episode_length", "num_envs", "unroll_length", "num_minibatches", "num_epochs",
+        "total_steps", "iterations_per_chunk", "seeds", "learning_rate", "clip_eps", "value_clip_eps",
+        "reward_clip_eps", "sigma_start", "sigma_end", "obs_clip", "reward_clip", "max_grad_norm",
+    ):
+        _positive(config, name)
+    for name in ("alpha_v", "alpha_r", "alpha_h", "seed"):
+        _non_negative(config, name)
+    for name in ("gamma", "gae_lambda"):
+        _unit_interval(config, name)
+    _check(
+        config.batch_size % config.num_minibatches == 0,
+        f"num_minibatches={config.num_minibatches} is not accepted; it must divide num_envs * unroll_length = "
+        f"{config.batch_size}.",
+    )
+    if config.algo == "ppo2":
+        for name in ("depth", "d_pi", "d_v", "d_r", "alpha_r"):
+            _check(
+                getattr(config, name) is None,
+                f"{name}={getattr(config, name)} is not accepted with algo=ppo2; PPO2 is PPN with alpha_r=0, "
+                "d_pi=1, d_v=0, d_r=0: use algo=ppn to set it.",
+            )
+    else:
+        _check(
+            config.network == "ppn",
+            f"network={config.network!r} is not accepted with algo=ppn; PPN needs the 'ppn' network.",
+        )
+        _check(
+            config.depth is None or config.depth >= 1,
+            f"depth={config.depth} is not accepted; it must be at least 1.",
+        )
+        d_pi, d_v, d_r = config.depths
+        _check(d_pi >= 1, f"d_pi={d_pi} is not accepted; it must be at least 1.")
+        _check(d_v >= 0, f"d_v={d_v} is not accepted; it must be 0 or more.")
+        _check(d_r >= 0, f"d_r={d_r} is not accepted; it must be 0 or more.")
+        _check(
+            config.num_states <= config.unroll_length,
+            f"depth (d_pi={d_pi}, d_v={d_v}, d_r={d_r}) is not accepted with unroll_length={config.unroll_length}; "
+            "the depth rollout needs max(d_pi, d_v + 1, d_r) <= unroll_length.",
+        )
+    return config
+
+
+class HyperParams(typing.NamedTuple):
+    """The traced fields as float32 scalars: carried in the training state, so a vmapped run may vary them."""
+
+    learning_rate: Any
+    max_grad_norm: Any
+    gamma: Any
+    gae_lambda: Any
+    clip_eps: Any
+    value_clip_eps: Any
+    reward_clip_eps: Any
+    alpha_v: Any
+    alpha_r: Any
+    alpha_h: Any
+    sigma_start: Any
+    sigma_end: Any
+    init_log_std: Any
+    obs_clip: Any
+    reward_clip: Any
+
+
+def hyperparams(config: Config) -> HyperParams:
+    import jax.numpy as jnp
+
+    values = {name: getattr(config, name) for name in HyperParams._fields}
+    values["value_clip_eps"] = config.clip_eps if config.value_clip_eps is None else config.value_clip_eps
+    values["reward_clip_eps"] = config.clip_eps if config.reward_clip_eps is None else config.reward_clip_eps
+    values["alpha_r"] = config.reward_coef
+    return HyperParams(**{k: jnp.asarray(v, jnp.float32) for k, v in values.items()})

@@ -1,0 +1,180 @@
+"""PPN's depth-based clipped losses; PPO2's loss is the special case alpha_r = 0, d_pi = 1, d_v = 0.
+
+All per-sample inputs are windows [B, S] over depth i = 0..S-1 (sample t's entries for step t + i), see
+`targets`. One formula serves every clipping scheme: each head is clipped around a *reference*, and the scheme
+only decides which reference is passed in:
+
+| scheme     | ratio reference logp_ref            | value reference       | reward reference        |
+| grounded   | log pi_old(a_{t+i} | s^0_{t+i})     | v_old(s^0_{t+i})      | rhat_old(s^0_{t+i}, .)  |
+| ungrounded | log pi_old(a_{t+i} | s^i_{t,old})   | v_old(s^i_{t,old})    | rhat_old(s^i_{t,old}, .)|
+| none       | as grounded                         | (heads unclipped)     | (heads unclipped)       |
+
+The clipped ratio is clip(pi/pi_ref, 1-eps, 1+eps) * pi_ref/pi_old; with the grounded reference that is
+clip(pi/pi_old, 1-eps, 1+eps), PPO's clip.
+"""
+
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import jax
+import jax.numpy as jnp
+
+from ppn_jax import core, distribution
+from ppn_jax.networks import Network
+
+
+class LossInputs(NamedTuple):
+    """One minibatch of B samples, windows over S depths."""
+
+    obs: jax.Array  # [B, O]   normalised x_t
+    actions: jax.Array  # [B, S, A] a_{t+i}, unclipped
+    advantages: jax.Array  # [B, S]  A_{t+i}
+    returns: jax.Array  # [B, S]  R_{t+i}
+    rewards: jax.Array  # [B, S]  r_{t+i} (scaled)
+    logp_old: jax.Array  # [B, S]  log pi_old(a_{t+i} | s^0_{t+i, old})
+    mask: jax.Array  # [B, S]  m^i_t
+    ref_logp: jax.Array  # [B, S]  reference of the ratio clip
+    ref_value: jax.Array  # [B, S]  reference of the value clip
+    ref_reward: jax.Array  # [B, S]  reference of the reward clip
+
+
+class LossSettings(NamedTuple):
+    """Compile-time choices of the loss."""
+
+    d_pi: int
+    d_v: int
+    d_r: int
+    num_states: int
+    clip_heads: bool  # False for the 'none' scheme: value and reward heads unclipped
+    regression: str  # 'huber' or 'squared'
+
+
+class LossCoefs(NamedTuple):
+    """Traced coefficients (scalars)."""
+
+    clip_eps: jax.Array
+    value_clip_eps: jax.Array
+    reward_clip_eps: jax.Array
+    alpha_v: jax.Array
+    alpha_r: jax.Array
+    alpha_h: jax.Array
+
+
+class LossMetrics(NamedTuple):
+    """Per-depth arrays are [S] (masked means over the batch; zero beyond a head's depth)."""
+
+    total: jax.Array
+    policy: jax.Array  # [S]
+    value: jax.Array  # [S]
+    reward: jax.Array  # [S]
+    policy_clip_frac: jax.Array  # [S] fraction of terms where the clipped branch was selected
+    value_clip_frac: jax.Array  # [S]
+    reward_clip_frac: jax.Array  # [S]
+    reward_error: jax.Array  # [S] mean squared reward-prediction error
+    masked_frac: jax.Array  # [S] fraction of samples whose depth-i terms are masked by an episode or segment end
+    entropy: jax.Array
+    approx_kl: jax.Array  # E[(r - 1) - log r] at depth 0
+
+
+def regression_loss(error: jax.Array, kind: str) -> jax.Array:
+    """h(error): Huber with delta 1 (0.5 e^2 for |e| <= 1, |e| - 0.5 beyond) or 0.5 e^2."""
+    if kind == "squared":
+        return 0.5 * jnp.square(error)
+    abs_error = jnp.abs(error)
+    quadratic = jnp.minimum(abs_error, 1.0)
+    return 0.5 * jnp.square(quadratic) + (abs_error - quadratic)
+
+
+def clipped_surrogate(logp, logp_old, logp_ref, advantages, eps):
+    """max(-ratio A, -ratio_clip A) and whether the clipped branch was selected; elementwise."""
+    ratio = jnp.exp(logp - logp_old)
+    ratio_clip = jnp.clip(jnp.exp(logp - logp_ref), 1.0 - eps, 1.0 + eps) * jnp.exp(logp_ref - logp_old)
+    unclipped, clipped = -ratio * advantages, -ratio_clip * advantages
+    return jnp.maximum(unclipped, clipped), clipped > unclipped
+
+
+def clipped_regression(prediction, reference, target, eps, kind: str, clip: bool):
+    """max(h(pred - target), h(pred_clip - target)), pred_clip = ref + clip(pred - ref, -eps, eps); elementwise."""
+    unclipped = regression_loss(prediction - target, kind)
+    if not clip:
+        return unclipped, jnp.zeros_like(unclipped, dtype=bool)
+    clipped = regression_loss(reference + jnp.clip(prediction - reference, -eps, eps) - target, kind)
+    return jnp.maximum(unclipped, clipped), clipped > unclipped
+
+
+def _per_sample_mean(values, weights):
+    """Sum over depth divided by the number of valid terms: [B, S] -> [B]."""
+    return jnp.sum(values * weights, axis=1) / jnp.maximum(jnp.sum(weights, axis=1), 1.0)
+
+
+def _per_depth_mean(values, weights):
+    """Masked mean over the batch at each depth: [B, S] -> [S]."""
+    return jnp.sum(values * weights, axis=0) / jnp.maximum(jnp.sum(weights, axis=0), 1.0)
+
+
+def depth_weights(mask: jax.Array, depth) -> jax.Array:
+    """mask [B, S] restricted to depths i < depth."""
+    return mask * (jnp.arange(mask.shape[1]) < depth)
+
+
+def ppn_loss(
+    params,
+    batch: LossInputs,
+    scheduled_log_std: jax.Array,
+    net: Network,
+    settings: LossSettings,
+    coefs: LossCoefs,
+) -> tuple[jax.Array, LossMetrics]:
+    """L = mean_t (L^pi_t + alpha_v L^v_t + alpha_r L^r_t); PPO2's loss when alpha_r = 0, d_pi = 1, d_v = 0.
+
+    params: {"net": network parameters, optionally "log_std": [A] learned}; scheduled_log_std: [] or [A], used
+    when params has no "log_std".
+    """
+    use_reward = settings.d_r > 0
+    pred = core.predict(net, params["net"], batch.obs, batch.actions, settings.num_states, use_reward)
+    log_std = jnp.broadcast_to(params.get("log_std", scheduled_log_std), pred.mean.shape[-1:])
+
+    logp = distribution.log_prob(batch.actions, pred.mean, log_std)  # [B, S]
+    policy_terms, policy_clipped = clipped_surrogate(
+        logp, batch.logp_old, batch.ref_logp, batch.advantages, coefs.clip_eps
+    )
+    w_pi = depth_weights(batch.mask, settings.d_pi)
+    entropy = distribution.entropy(log_std)
+    policy_loss = _per_sample_mean(policy_terms, w_pi) - coefs.alpha_h * entropy
+
+    value_terms, value_clipped = clipped_regression(
+        pred.value, batch.ref_value, batch.returns, coefs.value_clip_eps, settings.regression, settings.clip_heads
+    )
+    w_v = depth_weights(batch.mask, settings.d_v + 1)
+    value_loss = _per_sample_mean(value_terms, w_v)
+
+    total = policy_loss + coefs.alpha_v * value_loss
+    zeros = jnp.zeros(settings.num_states)
+    reward_metrics = dict(reward=zeros, reward_clip_frac=zeros, reward_error=zeros)
+    if use_reward:
+        reward_terms, reward_clipped = clipped_regression(
+            pred.reward, batch.ref_reward, batch.rewards, coefs.reward_clip_eps, settings.regression,
+            settings.clip_heads,
+        )
+        w_r = depth_weights(batch.mask, settings.d_r)
+        total = total + coefs.alpha_r * _per_sample_mean(reward_terms, w_r)
+        reward_metrics = dict(
+            reward=_per_depth_mean(reward_terms, w_r),
+            reward_clip_frac=_per_depth_mean(reward_clipped, w_r),
+            reward_error=_per_depth_mean(jnp.square(pred.reward - batch.rewards), w_r),
+        )
+
+    log_ratio0 = logp[:, 0] - batch.logp_old[:, 0]
+    metrics = LossMetrics(
+        total=jnp.mean(total),
+        policy=_per_depth_mean(policy_terms, w_pi),
+        value=_per_depth_mean(value_terms, w_v),
+        policy_clip_frac=_per_depth_mean(policy_clipped, w_pi),
+        value_clip_frac=_per_depth_mean(value_clipped, w_v),
+        masked_frac=1.0 - jnp.mean(batch.mask, axis=0),
+        entropy=entropy,
+        approx_kl=jnp.mean(jnp.expm1(log_ratio0) - log_ratio0),
+        **reward_metrics,
+    )
+    return jnp.mean(total), metrics

@@ -1,0 +1,134 @@
+"""Networks (flax): PPN's encoder, residual transition and heads; and baselines' separate actor and critic.
+
+Both are exposed as a `Network` of pure functions of (params, ...), so the core module, the losses and the
+rollout never depend on flax. Shapes: obs [..., O], abstract state s [..., Y], action a [..., A].
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from typing import NamedTuple
+
+import flax.linen as nn
+import jax
+import jax.numpy as jnp
+
+
+def unit_length(z: jax.Array) -> jax.Array:
+    """P(z) = z / max(|z|, 1e-6) over the last axis (TreeQN's projection of the abstract state)."""
+    return z / jnp.maximum(jnp.linalg.norm(z, axis=-1, keepdims=True), 1e-6)
+
+
+def _small(key, shape, dtype=jnp.float32):
+    # A near-zero policy mean at the start, so every action dimension starts centred.
+    return 0.01 * nn.initializers.lecun_normal()(key, shape, dtype)
+
+
+class PPNModel(nn.Module):
+    """Encoder (2 tanh layers, unit length), residual action-conditioned transition, policy/value/reward heads."""
+
+    action_size: int
+    hidden_size: int = 128
+
+    def setup(self):
+        h = self.hidden_size
+        self.encoder_layers = [nn.Dense(h), nn.Dense(h)]
+        self.transition_layers = [nn.Dense(h), nn.Dense(h)]
+        self.policy_head = nn.Dense(self.action_size, kernel_init=_small)
+        self.value_head = nn.Dense(1)
+        self.reward_head = nn.Dense(1)
+
+    def encode(self, obs):
+        z = obs
+        for layer in self.encoder_layers:
+            z = jnp.tanh(layer(z))
+        return unit_length(z)
+
+    def transition(self, s, a):
+        """s' = P(z) after two residual layers z = z + tanh(W [z, a]): the change of the state is predicted."""
+        z = s
+        for layer in self.transition_layers:
+            z = z + jnp.tanh(layer(jnp.concatenate([z, a], axis=-1)))
+        return unit_length(z)
+
+    def policy_mean(self, s):
+        return self.policy_head(s)
+
+    def value(self, s):
+        return self.value_head(s)[..., 0]
+
+    def reward(self, s, a):
+        return self.reward_head(jnp.concatenate([s, a], axis=-1))[..., 0]
+
+    def __call__(self, obs, a):
+        s = self.encode(obs)
+        return self.policy_mean(s), self.value(s), self.reward(s, a), self.transition(s, a)
+
+
+class _MLP(nn.Module):
+    sizes: tuple[int, ...]
+    out_init: Callable = nn.initializers.lecun_normal()
+
+    @nn.compact
+    def __call__(self, x):
+        for size in self.sizes[:-1]:
+            x = jnp.tanh(nn.Dense(size)(x))
+        return nn.Dense(self.sizes[-1], kernel_init=self.out_init)(x)
+
+
+class BaselinesModel(nn.Module):
+    """OpenAI baselines' MuJoCo network: separate 64x64 tanh actor and critic on the observation itself."""
+
+    action_size: int
+    hidden_size: int = 64
+
+    def setup(self):
+        h = self.hidden_size
+        self.actor = _MLP((h, h, self.action_size), out_init=_small)
+        self.critic = _MLP((h, h, 1))
+
+    def encode(self, obs):
+        return obs
+
+    def policy_mean(self, s):
+        return self.actor(s)
+
+    def value(self, s):
+        return self.critic(s)[..., 0]
+
+    def __call__(self, obs, a):
+        return self.policy_mean(obs), self.value(obs)
+
+
+class Network(NamedTuple):
+    """Pure functions over a parameter tree. `transition` and `reward` are None for a network without a model."""
+
+    init: Callable  # (key, obs [O], action [A]) -> params
+    encode: Callable  # (params, obs [..., O]) -> s [..., Y]
+    policy_mean: Callable  # (params, s [..., Y]) -> mean [..., A]
+    value: Callable  # (params, s [..., Y]) -> [...]
+    transition: Callable | None  # (params, s [..., Y], a [..., A]) -> s' [..., Y]
+    reward: Callable | None  # (params, s [..., Y], a [..., A]) -> [...]
+
+
+def make_network(kind: str, action_size: int, hidden_size: int = 128) -> Network:
+    if kind == "ppn":
+        model = PPNModel(action_size=action_size, hidden_size=hidden_size)
+    elif kind == "baselines":
+        model = BaselinesModel(action_size=action_size)
+    else:
+        raise ValueError(f"unknown network {kind!r}")
+
+    def method(name):
+        fn = getattr(type(model), name)
+        return lambda params, *args: model.apply(params, *args, method=fn)
+
+    has_model = kind == "ppn"
+    return Network(
+        init=lambda key, obs, action: model.init(key, obs, action),
+        encode=method("encode"),
+        policy_mean=method("policy_mean"),
+        value=method("value"),
+        transition=method("transition") if has_model else None,
+        reward=method("reward") if has_model else None,
+    )

@@ -1,0 +1,65 @@
+"""Collecting one segment of experience with the behaviour policy (a lax.scan over unroll_length steps)."""
+
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import jax
+import jax.numpy as jnp
+from brax.envs.base import Env
+
+from ppn_jax import distribution, envs, normalize
+from ppn_jax.networks import Network
+
+
+class Trajectory(NamedTuple):
+    """One segment, time-major [T, E, ...]."""
+
+    obs: jax.Array  # [T, E, O] raw x_t
+    action: jax.Array  # [T, E, A] sampled, unclipped
+    logp: jax.Array  # [T, E] log pi_old(a_t | s^0_t)
+    step: envs.StepResult  # fields [T, E] (next_obs [T, E, O])
+    discounted_return: jax.Array  # [T, E] running discounted raw return (for reward normalisation statistics)
+
+
+class RolloutCarry(NamedTuple):
+    env_state: envs.EnvState
+    discounted_return: jax.Array  # [E]
+    key: jax.Array
+
+
+def policy_action(net: Network, params, obs_stats, obs, log_std, key, obs_clip, normalize_obs: bool):
+    """Sample unclipped actions [E, A] for raw obs [E, O]; returns (action, log-prob [E])."""
+    x = normalize.normalize(obs_stats, obs, obs_clip) if normalize_obs else obs
+    mean = net.policy_mean(params["net"], net.encode(params["net"], x))
+    action = distribution.sample(key, mean, log_std)
+    return action, distribution.log_prob(action, mean, log_std)
+
+
+def collect(
+    env: Env,
+    net: Network,
+    params,
+    obs_stats: normalize.RunningStats,
+    log_std: jax.Array,
+    carry: RolloutCarry,
+    *,
+    unroll_length: int,
+    episode_length: int,
+    gamma: jax.Array,
+    obs_clip: jax.Array,
+    normalize_obs: bool,
+) -> tuple[RolloutCarry, Trajectory]:
+    """Run the behaviour policy for unroll_length steps in every env; actions are clipped to [-1, 1] for the env."""
+
+    def one_step(carry: RolloutCarry, _):
+        key, act_key, reset_key = jax.random.split(carry.key, 3)
+        obs = carry.env_state.obs
+        action, logp = policy_action(net, params, obs_stats, obs, log_std, act_key, obs_clip, normalize_obs)
+        env_state, result = envs.step(env, carry.env_state, jnp.clip(action, -1.0, 1.0), reset_key, episode_length)
+        discounted = carry.discounted_return * gamma + result.reward
+        ended = result.terminated | result.truncated
+        next_carry = RolloutCarry(env_state, jnp.where(ended, 0.0, discounted), key)
+        return next_carry, Trajectory(obs, action, logp, result, discounted)
+
+    return jax.lax.scan(one_step, carry, None, length=unroll_length)

@@ -1,0 +1,233 @@
+"""The training state and `make_train(config)`: one iteration = rollout, advantages, windows, K epochs of updates.
+
+Everything here is pure and jit-able. `make_train(config)` returns a `Trainer` whose functions take and return a
+`TrainState`; `jax.jit(jax.vmap(trainer.train))(keys)` trains many independent agents in one program, and the
+command uses `train_chunk` to hand metrics to the host between compiled chunks.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from typing import Any, NamedTuple
+
+import jax
+import jax.numpy as jnp
+import optax
+from flax import struct
+
+from ppn_jax import core, distribution, envs, losses, normalize, rollout, targets
+from ppn_jax.config import Config, HyperParams, hyperparams, validate
+from ppn_jax.networks import Network, make_network
+
+
+@struct.dataclass
+class TrainState:
+    """Everything one agent's training carries from iteration to iteration."""
+
+    params: Any  # {"net": network parameters, "log_std": [A] when std_mode is 'learned'}
+    opt_state: Any
+    obs_stats: normalize.RunningStats  # [O]
+    return_stats: normalize.RunningStats  # []
+    rollout: rollout.RolloutCarry  # env states [E], discounted returns [E], the rollout's key
+    key: jax.Array  # for shuffling minibatches
+    iteration: jax.Array  # int32, iterations done
+    env_steps: jax.Array  # int32, env steps taken by this agent
+    hparams: HyperParams
+
+
+@struct.dataclass
+class IterationMetrics:
+    """What one iteration reports; loss metrics are means over all epochs and minibatches."""
+
+    loss: losses.LossMetrics
+    grad_norm: jax.Array
+    explained_variance: jax.Array
+    learning_rate: jax.Array
+    policy_std: jax.Array  # mean over action dimensions
+    episode_return: jax.Array  # mean raw return of the episodes that finished in this iteration (0 if none)
+    episode_length: jax.Array
+    episodes: jax.Array  # how many finished
+    env_steps: jax.Array  # after this iteration
+
+
+class Trainer(NamedTuple):
+    config: Config
+    env: Any
+    network: Network
+    init: Callable  # (key, hparams=None) -> TrainState
+    iteration: Callable  # TrainState -> (TrainState, IterationMetrics)
+    train_chunk: Callable  # TrainState -> (TrainState, IterationMetrics [iterations_per_chunk])
+    train: Callable  # (key, hparams=None) -> (TrainState, IterationMetrics [num_iterations])
+
+
+def explained_variance(prediction: jax.Array, target: jax.Array) -> jax.Array:
+    return 1.0 - jnp.var(target - prediction) / jnp.maximum(jnp.var(target), 1e-8)
+
+
+def make_train(config: Config) -> Trainer:
+    validate(config)
+    env = envs.make_env(config.task)
+    obs_size, action_size = env.observation_size, env.action_size
+    net = make_network(config.network, action_size, config.hidden_size)
+    optimizer = optax.scale_by_adam(eps=1e-5)
+    d_pi, d_v, d_r = config.depths
+    num_states = config.num_states
+    settings = losses.LossSettings(
+        d_pi=d_pi, d_v=d_v, d_r=d_r, num_states=num_states,
+        clip_heads=config.clipping != "none", regression=config.regression_loss,
+    )
+    use_reward = d_r > 0
+    T, E, M = config.unroll_length, config.num_envs, config.num_minibatches
+
+    def init(key, hp: HyperParams | None = None) -> TrainState:
+        hp = hyperparams(config) if hp is None else hp
+        net_key, env_key, rollout_key, key = jax.random.split(key, 4)
+        params = {"net": net.init(net_key, jnp.zeros((obs_size,)), jnp.zeros((action_size,)))}
+        if config.std_mode == "learned":
+            params["log_std"] = jnp.full((action_size,), hp.init_log_std)
+        return TrainState(
+            params=params,
+            opt_state=optimizer.init(params),
+            obs_stats=normalize.init_stats((obs_size,)),
+            return_stats=normalize.init_stats(),
+            rollout=rollout.RolloutCarry(envs.reset(env, env_key, E), jnp.zeros((E,)), rollout_key),
+            key=key,
+            iteration=jnp.zeros((), jnp.int32),
+            env_steps=jnp.zeros((), jnp.int32),
+            hparams=hp,
+        )
+
+    def observe(stats, obs, hp):
+        return normalize.normalize(stats, obs, hp.obs_clip) if config.normalize_observations else obs
+
+    def build_batch(state: TrainState, traj: rollout.Trajectory, log_std) -> tuple[losses.LossInputs, Any]:
+        """Targets, windows and clip references of every sample, in sample-major layout [N = T * E, S]."""
+        hp, p = state.hparams, state.params["net"]
+        obs = observe(state.obs_stats, traj.obs, hp)
+        next_obs = observe(state.obs_stats, traj.step.next_obs, hp)
+        rewards = traj.step.reward
+        if config.normalize_rewards:
+            rewards = normalize.scale(state.return_stats, rewards, hp.reward_clip)
+        encoded = net.encode(p, obs)
+        values = net.value(p, encoded)
+        next_values = net.value(p, net.encode(p, next_obs))
+        advantages = targets.gae(
+            rewards, values, next_values, traj.step.terminated, traj.step.truncated, hp.gamma, hp.gae_lambda
+        )
+        returns = advantages + values
+        if config.normalize_advantages:
+            advantages = (advantages - jnp.mean(advantages)) / (jnp.std(advantages) + 1e-8)
+        reward_old = net.reward(p, encoded, traj.action) if use_reward else jnp.zeros_like(values)
+
+        def win(x):
+            return targets.windows(x, num_states)
+
+        actions = win(traj.action)
+        flat_obs = targets.samples(obs)
+        logp_old, value_old, reward_old = win(traj.logp), win(values), win(reward_old)
+        if config.clipping == "ungrounded":
+            old = core.predict(net, p, flat_obs, actions, num_states, use_reward)
+            refs = (
+                distribution.log_prob(actions, old.mean, jnp.broadcast_to(log_std, old.mean.shape[-1:])),
+                old.value,
+                old.reward if use_reward else reward_old,
+            )
+        else:
+            refs = (logp_old, value_old, reward_old)
+        batch = losses.LossInputs(
+            obs=flat_obs,
+            actions=actions,
+            advantages=win(advantages),
+            returns=win(returns),
+            rewards=win(rewards),
+            logp_old=logp_old,
+            mask=targets.mask_windows(traj.step.terminated | traj.step.truncated, num_states),
+            ref_logp=refs[0],
+            ref_value=refs[1],
+            ref_reward=refs[2],
+        )
+        return batch, explained_variance(values, returns)
+
+    def update(state: TrainState, batch: losses.LossInputs, scheduled_log_std, learning_rate, key):
+        """K epochs of shuffled minibatches; returns new params, optimiser state and mean metrics."""
+        hp = state.hparams
+        coefs = losses.LossCoefs(
+            hp.clip_eps, hp.value_clip_eps, hp.reward_clip_eps, hp.alpha_v, hp.alpha_r, hp.alpha_h
+        )
+        grad_fn = jax.grad(losses.ppn_loss, has_aux=True)
+
+        def minibatch_step(carry, minibatch):
+            params, opt_state = carry
+            grads, metrics = grad_fn(params, minibatch, scheduled_log_std, net, settings, coefs)
+            grad_norm = optax.global_norm(grads)
+            grads = jax.tree.map(lambda g: g * jnp.minimum(1.0, hp.max_grad_norm / (grad_norm + 1e-6)), grads)
+            updates, opt_state = optimizer.update(grads, opt_state)
+            params = jax.tree.map(lambda p, u: p - learning_rate * u, params, updates)
+            return (params, opt_state), (metrics, grad_norm)
+
+        def epoch(carry, epoch_key):
+            order = jax.random.permutation(epoch_key, T * E)
+            minibatches = jax.tree.map(lambda x: x[order].reshape((M, -1) + x.shape[1:]), batch)
+            return jax.lax.scan(minibatch_step, carry, minibatches)
+
+        (params, opt_state), (metrics, grad_norms) = jax.lax.scan(
+            epoch, (state.params, state.opt_state), jax.random.split(key, config.num_epochs)
+        )
+        mean = jax.tree.map(lambda x: jnp.mean(x, axis=(0, 1)), metrics)
+        return params, opt_state, mean, jnp.mean(grad_norms)
+
+    def iteration(state: TrainState) -> tuple[TrainState, IterationMetrics]:
+        hp = state.hparams
+        key, update_key = jax.random.split(state.key)
+        scheduled = distribution.scheduled_log_std(
+            state.env_steps, config.total_steps, hp.sigma_start, hp.sigma_end
+        )
+        log_std = jnp.broadcast_to(state.params.get("log_std", scheduled), (action_size,))
+        carry, traj = rollout.collect(
+            env, net, state.params, state.obs_stats, log_std, state.rollout,
+            unroll_length=T, episode_length=config.episode_length, gamma=hp.gamma, obs_clip=hp.obs_clip,
+            normalize_obs=config.normalize_observations,
+        )
+        batch, explained_var = build_batch(state, traj, log_std)
+        progress = state.iteration / config.num_iterations
+        learning_rate = hp.learning_rate * (1.0 - progress if config.anneal_lr else 1.0)
+        params, opt_state, loss_metrics, grad_norm = update(state, batch, scheduled, learning_rate, update_key)
+
+        finished = traj.step.finished_length > 0
+        episodes = jnp.sum(finished)
+        env_steps = state.env_steps + T * E
+        new_state = state.replace(
+            params=params,
+            opt_state=opt_state,
+            obs_stats=normalize.update_stats(state.obs_stats, traj.obs)
+            if config.normalize_observations else state.obs_stats,
+            return_stats=normalize.update_stats(state.return_stats, traj.discounted_return)
+            if config.normalize_rewards else state.return_stats,
+            rollout=carry,
+            key=key,
+            iteration=state.iteration + 1,
+            env_steps=env_steps,
+        )
+        metrics = IterationMetrics(
+            loss=loss_metrics,
+            grad_norm=grad_norm,
+            explained_variance=explained_var,
+            learning_rate=learning_rate,
+            policy_std=jnp.mean(jnp.exp(log_std)),
+            episode_return=jnp.sum(traj.step.finished_return) / jnp.maximum(episodes, 1),
+            episode_length=jnp.sum(traj.step.finished_length) / jnp.maximum(episodes, 1),
+            episodes=episodes,
+            env_steps=env_steps,
+        )
+        return new_state, metrics
+
+    def run(state: TrainState, num_iterations: int):
+        return jax.lax.scan(lambda s, _: iteration(s), state, None, length=num_iterations)
+
+    def train_chunk(state: TrainState):
+        return run(state, config.iterations_per_chunk)
+
+    def train(key, hp: HyperParams | None = None):
+        return run(init(key, hp), config.num_iterations)
+
+    return Trainer(config, env, net, init, iteration, train_chunk, train)
