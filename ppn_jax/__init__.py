@@ -1,9 +1,28 @@
-"""ppn_jax: Policy Prediction Networks (Wellmer & Kwok 2019) and PPO2 on MJX, in JAX."""
+"""ppn_jax: Policy Prediction Networks (Wellmer & Kwok 2019) and PPO2 on MJX, in JAX.
 
-from ppn_jax.config import Config, ConfigError, HyperParams, hyperparams, load_yaml, validate
-from ppn_jax.trainer import IterationMetrics, Trainer, TrainState, make_train
+The public API is imported lazily, so that the command can check its arguments before JAX and MJX load.
+"""
 
-__all__ = [
-    "Config", "ConfigError", "HyperParams", "IterationMetrics", "TrainState", "Trainer", "hyperparams",
-    "load_yaml", "make_train", "validate",
-]
+import importlib
+
+_API = {
+    "Config": "ppn_jax.config",
+    "ConfigError": "ppn_jax.config",
+    "HyperParams": "ppn_jax.config",
+    "hyperparams": "ppn_jax.config",
+    "load_yaml": "ppn_jax.config",
+    "validate": "ppn_jax.config",
+    "IterationMetrics": "ppn_jax.trainer",
+    "TrainState": "ppn_jax.trainer",
+    "Trainer": "ppn_jax.trainer",
+    "make_train": "ppn_jax.trainer",
+    "train_run": "ppn_jax.cli",
+}
+
+__all__ = sorted(_API)
+
+
+def __getattr__(name):
+    if name in _API:
+        return getattr(importlib.import_module(_API[name]), name)
+    raise AttributeError(f"module 'ppn_jax' has no attribute {name!r}")

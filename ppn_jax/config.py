@@ -201,10 +201,12 @@ def coerce(name: str, value: Any) -> Any:
     if name not in FIELDS:
         raise ConfigError(f"unknown config field '{name}'; accepted fields: {', '.join(FIELDS)}.")
     kind = _base_type(name)
-    if value is None or (isinstance(value, str) and value.lower() in ("none", "null")):
+    if value is None:
         if _optional(name):
             return None
-        raise ConfigError(f"{name} must be given a {kind.__name__}, not none.")
+        raise ConfigError(f"{name} must be given a {kind.__name__}, not null.")
+    if isinstance(value, str) and value.lower() in ("none", "null") and _optional(name):
+        return None
     if kind is bool:
         if isinstance(value, bool):
             return value

@@ -89,9 +89,12 @@ def regression_loss(error: jax.Array, kind: str) -> jax.Array:
 def clipped_surrogate(logp, logp_old, logp_ref, advantages, eps):
     """max(-ratio A, -ratio_clip A) and whether the clipped branch was selected; elementwise."""
     ratio = jnp.exp(logp - logp_old)
-    ratio_clip = jnp.clip(jnp.exp(logp - logp_ref), 1.0 - eps, 1.0 + eps) * jnp.exp(logp_ref - logp_old)
+    ref_ratio = jnp.exp(logp - logp_ref)
+    ratio_clip = jnp.clip(ref_ratio, 1.0 - eps, 1.0 + eps) * jnp.exp(logp_ref - logp_old)
     unclipped, clipped = -ratio * advantages, -ratio_clip * advantages
-    return jnp.maximum(unclipped, clipped), clipped > unclipped
+    # Inside the clip range both branches are equal up to rounding: only outside can the clipped one be selected.
+    selected = (jnp.abs(ref_ratio - 1.0) > eps) & (clipped > unclipped)
+    return jnp.maximum(unclipped, clipped), selected
 
 
 def clipped_regression(prediction, reference, target, eps, kind: str, clip: bool):
@@ -100,7 +103,8 @@ def clipped_regression(prediction, reference, target, eps, kind: str, clip: bool
     if not clip:
         return unclipped, jnp.zeros_like(unclipped, dtype=bool)
     clipped = regression_loss(reference + jnp.clip(prediction - reference, -eps, eps) - target, kind)
-    return jnp.maximum(unclipped, clipped), clipped > unclipped
+    selected = (jnp.abs(prediction - reference) > eps) & (clipped > unclipped)
+    return jnp.maximum(unclipped, clipped), selected
 
 
 def _per_sample_mean(values, weights):
@@ -116,6 +120,17 @@ def _per_depth_mean(values, weights):
 def depth_weights(mask: jax.Array, depth) -> jax.Array:
     """mask [B, S] restricted to depths i < depth."""
     return mask * (jnp.arange(mask.shape[1]) < depth)
+
+
+def ungrounded_references(
+    net: Network, old_params, obs: jax.Array, actions: jax.Array, log_std: jax.Array, num_states: int,
+    with_reward: bool,
+) -> tuple[jax.Array, jax.Array, jax.Array | None]:
+    """(log pi_old(a_{t+i} | s^i_old), v_old(s^i_old), rhat_old(s^i_old, a_{t+i})), each [B, S], from one depth
+    rollout with the old parameters; computed once per iteration, before the epochs."""
+    old = core.predict(net, old_params, obs, actions, num_states, with_reward)
+    logp = distribution.log_prob(actions, old.mean, jnp.broadcast_to(log_std, old.mean.shape[-1:]))
+    return logp, old.value, old.reward
 
 
 def ppn_loss(

@@ -15,7 +15,7 @@ import jax.numpy as jnp
 import optax
 from flax import struct
 
-from ppn_jax import core, distribution, envs, losses, normalize, rollout, targets
+from ppn_jax import distribution, envs, losses, normalize, rollout, targets
 from ppn_jax.config import Config, HyperParams, hyperparams, validate
 from ppn_jax.networks import Network, make_network
 
@@ -126,12 +126,10 @@ def make_train(config: Config) -> Trainer:
         flat_obs = targets.samples(obs)
         logp_old, value_old, reward_old = win(traj.logp), win(values), win(reward_old)
         if config.clipping == "ungrounded":
-            old = core.predict(net, p, flat_obs, actions, num_states, use_reward)
-            refs = (
-                distribution.log_prob(actions, old.mean, jnp.broadcast_to(log_std, old.mean.shape[-1:])),
-                old.value,
-                old.reward if use_reward else reward_old,
+            ref_logp, ref_value, ref_reward = losses.ungrounded_references(
+                net, p, flat_obs, actions, log_std, num_states, use_reward
             )
+            refs = (ref_logp, ref_value, ref_reward if use_reward else reward_old)
         else:
             refs = (logp_old, value_old, reward_old)
         batch = losses.LossInputs(

@@ -1,0 +1,6 @@
+# PPN depth study: d = d_pi = d_v = d_r = 10, grounded clipping.
+task: ant
+algo: ppn
+depth: 10
+clipping: grounded
+total_steps: 1000000

@@ -1,0 +1,133 @@
+"""Host side of a run: the run directory, metrics files, TensorBoard and the progress line. Never traced."""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import sys
+import time
+from typing import Any
+
+import numpy as np
+
+from ppn_jax.config import Config, save_yaml
+
+# Names of the loss metrics in the metrics file.
+LOSS_NAMES = {"total": "loss", "policy": "policy_loss", "value": "value_loss", "reward": "reward_loss"}
+
+
+def make_run_dir(config: Config) -> str:
+    name = config.run_name or f"{config.task}_{config.algo}_{time.strftime('%Y%m%d-%H%M%S')}"
+    path = os.path.join(config.run_dir, name)
+    os.makedirs(path, exist_ok=True)
+    save_yaml(config, os.path.join(path, "config.yaml"))
+    return path
+
+
+def _plain(x: np.ndarray) -> Any:
+    value = x.tolist()
+    if isinstance(value, float) and not math.isfinite(value):
+        return None
+    return value
+
+
+def metric_rows(metrics, first_iteration: int, first_seed: int) -> list[dict[str, Any]]:
+    """Flatten a chunk's IterationMetrics (leaves [seeds, C, ...] on the host) into one dict per (iteration, seed).
+
+    Per-depth metrics become lists indexed by depth. An iteration in which no episode finished reports null for
+    the episode return and length.
+    """
+    loss = metrics.loss._asdict()
+    fields = {LOSS_NAMES.get(k, k): np.asarray(v) for k, v in loss.items()}
+    for name in ("grad_norm", "explained_variance", "learning_rate", "policy_std", "episode_return",
+                 "episode_length", "episodes", "env_steps"):
+        fields[name] = np.asarray(getattr(metrics, name))
+    num_seeds, num_iterations = fields["env_steps"].shape
+    rows = []
+    for i in range(num_iterations):
+        for k in range(num_seeds):
+            row = {"iteration": first_iteration + i + 1, "seed": first_seed + k}
+            row.update({name: _plain(values[k, i]) for name, values in fields.items()})
+            if row["episodes"] == 0:
+                row["episode_return"] = row["episode_length"] = None
+            rows.append(row)
+    return rows
+
+
+class MetricsWriter:
+    """Appends one JSON line per (iteration, seed) to metrics.jsonl; each line is written whole and flushed, so an
+    interrupted run leaves a file whose every complete line parses."""
+
+    def __init__(self, run_dir: str, tensorboard: bool):
+        self.path = os.path.join(run_dir, "metrics.jsonl")
+        self._file = open(self.path, "a")  # noqa: SIM115 (kept open for the whole run, closed in close())
+        self._tb = None
+        if tensorboard:
+            from tensorboardX import SummaryWriter
+
+            self._tb = SummaryWriter(os.path.join(run_dir, "tensorboard"))
+
+    def write(self, rows: list[dict[str, Any]]) -> None:
+        self._file.write("".join(json.dumps(row) + "\n" for row in rows))
+        self._file.flush()
+        if self._tb is not None:
+            first_seed = min(row["seed"] for row in rows)
+            for row in rows:
+                if row["seed"] != first_seed:
+                    continue
+                for name, value in row.items():
+                    if isinstance(value, (int, float)) and name not in ("iteration", "seed"):
+                        self._tb.add_scalar(name, value, row["env_steps"])
+            self._tb.flush()
+
+    def close(self) -> None:
+        self._file.close()
+        if self._tb is not None:
+            self._tb.close()
+
+
+def read_metrics(path: str) -> list[dict[str, Any]]:
+    """Every complete line of a metrics file (a torn last line from a crash is skipped)."""
+    rows = []
+    with open(path) as f:
+        for line in f:
+            try:
+                rows.append(json.loads(line))
+            except json.JSONDecodeError:
+                continue
+    return rows
+
+
+def final_returns(rows: list[dict[str, Any]], last: int = 10) -> dict[int, float | None]:
+    """Per seed: the mean of the episode returns reported by its last `last` iterations in which episodes ended."""
+    by_seed: dict[int, list[float]] = {}
+    for row in rows:
+        if row.get("episode_return") is not None:
+            by_seed.setdefault(row["seed"], []).append(row["episode_return"])
+    return {seed: float(np.mean(values[-last:])) for seed, values in sorted(by_seed.items())}
+
+
+class Progress:
+    """One status line: steps, throughput and the recent mean return over seeds."""
+
+    def __init__(self, total_steps: int, enabled: bool):
+        self.total_steps = total_steps
+        self.enabled = enabled
+        self.tty = sys.stderr.isatty()
+
+    def update(self, env_steps: int, sps: float, recent_return: float | None, elapsed: float) -> None:
+        if not self.enabled:
+            return
+        ret = "   n/a" if recent_return is None else f"{recent_return:9.2f}"
+        line = (f"steps {env_steps:>10,d}/{self.total_steps:,d} ({100 * env_steps / self.total_steps:5.1f}%) | "
+                f"{sps / 1e3:8.1f}K SPS | return {ret} | {elapsed:7.1f}s")
+        if self.tty:
+            sys.stderr.write("\r" + line)
+        else:
+            sys.stderr.write(line + "\n")
+        sys.stderr.flush()
+
+    def close(self) -> None:
+        if self.enabled and self.tty:
+            sys.stderr.write("\n")

@@ -1,0 +1,32 @@
+"""The command end to end on a real MJX task: compiles, steps, and writes a complete run directory."""
+
+import json
+import os
+import subprocess
+import sys
+
+import yaml
+
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+
+
+def test_train_command_writes_the_run_directory(tmp_path):
+    result = subprocess.run(
+        [sys.executable, os.path.join(ROOT, "train.py"), "--config", os.path.join(ROOT, "configs/hopper_ppn_d2.yaml"),
+         "--total_steps", "4096", "--iterations_per_chunk", "1", "--num_envs", "16", "--num_minibatches", "4",
+         "--seeds", "2", "--seed", "5", "--run_dir", str(tmp_path), "--run_name", "run", "--tensorboard", "true"],
+        capture_output=True, text=True, timeout=900, cwd=ROOT,
+    )
+    assert result.returncode == 0, result.stderr[-3000:]
+    run = tmp_path / "run"
+    config = yaml.safe_load((run / "config.yaml").read_text())
+    assert config["task"] == "hopper" and config["depth"] == 2 and config["seeds"] == 2
+    rows = [json.loads(line) for line in (run / "metrics.jsonl").read_text().splitlines()]
+    assert [(r["iteration"], r["seed"]) for r in rows] == [(i, s) for i in range(1, 9) for s in (5, 6)]
+    for row in rows:
+        assert len(row["policy_loss"]) == 3 and all(v is not None for v in row["value_loss"])
+        assert 0.0 <= row["masked_frac"][2] <= 1.0 and row["env_steps"] == 512 * row["iteration"]
+    assert any(r["episode_return"] is not None for r in rows)  # hopper falls early under a random policy
+    summary = json.loads((run / "summary.json").read_text())
+    assert set(summary["final_return_by_seed"]) == {"5", "6"} and summary["env_steps"] == 4096
+    assert any(name.startswith("events") for name in os.listdir(run / "tensorboard"))

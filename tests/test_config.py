@@ -1,0 +1,92 @@
+"""Config: every validation error is one sentence naming the field, with exit code 2, before anything compiles."""
+
+import os
+import subprocess
+import sys
+
+import pytest
+
+from ppn_jax import config as cfg
+
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+
+
+def run_command(*args, tmp_path=None):
+    return subprocess.run([sys.executable, os.path.join(ROOT, "train.py"), *args], capture_output=True, text=True,
+                          cwd=tmp_path or ROOT, timeout=120)
+
+
+BAD = [
+    (["--bogus", "1"], "unrecognized arguments: --bogus"),
+    (["--task", "pong"], "task='pong' is not accepted; expected one of hopper"),
+    (["--algo", "dqn"], "algo='dqn' is not accepted"),
+    (["--num_minibatches", "7"], "num_minibatches=7 is not accepted; it must divide num_envs * unroll_length = 2048"),
+    (["--num_envs", "0"], "num_envs=0 is not accepted; it must be greater than 0"),
+    (["--num_envs", "2.5"], "num_envs='2.5' is not accepted; expected a whole number"),
+    (["--learning_rate", "fast"], "learning_rate='fast' is not accepted; expected a number"),
+    (["--learning_rate", "-1"], "learning_rate=-1.0 is not accepted; it must be greater than 0"),
+    (["--gamma", "1.5"], "gamma=1.5 is not accepted; it must lie in [0, 1]"),
+    (["--alpha_v", "-0.1"], "alpha_v=-0.1 is not accepted; it must be 0 or more"),
+    (["--normalize_rewards", "maybe"], "normalize_rewards='maybe' is not accepted; expected true or false"),
+    (["--clipping", "tight"], "clipping='tight' is not accepted; expected one of grounded, ungrounded, none"),
+    (["--regression_loss", "l1"], "regression_loss='l1' is not accepted"),
+    (["--std_mode", "fixed"], "std_mode='fixed' is not accepted"),
+    (["--depth", "0"], "depth=0 is not accepted; it must be at least 1"),
+    (["--depth", "40"], "is not accepted with unroll_length=32"),
+    (["--d_v", "-1"], "d_v=-1 is not accepted; it must be 0 or more"),
+    (["--algo", "ppo2", "--depth", "2"], "depth=2 is not accepted with algo=ppo2"),
+    (["--network", "baselines"], "network='baselines' is not accepted with algo=ppn"),
+    (["--seeds", "0"], "seeds=0 is not accepted; it must be greater than 0"),
+    (["--episode_length", "none"], "episode_length='none' is not accepted; expected a whole number"),
+    (["--config", "missing.yaml"], "config file missing.yaml does not exist"),
+]
+
+
+@pytest.mark.parametrize(("args", "message"), BAD, ids=[" ".join(a) for a, _ in BAD])
+def test_bad_value_gives_one_sentence_and_exit_code_2(args, message):
+    result = run_command(*args)
+    assert result.returncode == 2, result.stderr
+    assert message in result.stderr
+    assert "Traceback" not in result.stderr
+
+
+@pytest.mark.parametrize(("text", "message"), [
+    ("task: hopper\nlearning_rat: 0.1\n", "unknown config field 'learning_rat'"),
+    ("task: [hopper\n", "does not parse as YAML"),
+    ("- 1\n- 2\n", "must hold a mapping"),
+    ("num_epochs: ten\n", "num_epochs='ten' is not accepted; expected a whole number"),
+    ("task: null\n", "task must be given a str, not null"),
+])
+def test_bad_config_file(tmp_path, text, message):
+    path = tmp_path / "bad.yaml"
+    path.write_text(text)
+    result = run_command("--config", str(path))
+    assert result.returncode == 2 and message in result.stderr and "Traceback" not in result.stderr
+
+
+def test_every_shipped_config_loads_and_validates():
+    folder = os.path.join(ROOT, "configs")
+    files = [f for f in os.listdir(folder) if f.endswith(".yaml")]
+    assert len(files) >= 16
+    for name in files:
+        cfg.validate(cfg.load_yaml(os.path.join(folder, name)))
+
+
+def test_traced_fields_are_exactly_the_hyperparameters():
+    traced = {name for name in cfg.FIELDS if cfg.field_kind(name) == "traced"}
+    assert traced == set(cfg.HyperParams._fields)
+
+
+def test_algorithm_defaults():
+    assert cfg.Config().depths == (2, 2, 2) and cfg.Config().num_states == 3
+    ppo2 = cfg.Config(algo="ppo2")
+    assert ppo2.depths == (1, 0, 0) and ppo2.num_states == 1 and ppo2.reward_coef == 0.0
+    assert cfg.Config(depth=5, d_v=1).depths == (5, 1, 5)
+    assert cfg.Config(total_steps=1_000_000).num_iterations == 490  # 489 iterations rounded up to whole chunks
+
+
+def test_help_lists_every_field():
+    result = run_command("--help")
+    assert result.returncode == 0
+    for name in cfg.FIELDS:
+        assert f"--{name}" in result.stdout

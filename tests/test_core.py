@@ -1,0 +1,38 @@
+"""The depth rollout (one lax.scan) against a Python loop over f_core; the abstract state stays unit length."""
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from ppn_jax import core
+from ppn_jax.networks import make_network
+
+
+def test_scan_rollout_equals_a_python_loop_over_f_core():
+    net = make_network("ppn", 2, hidden_size=32)
+    k1, k2, k3 = jax.random.split(jax.random.PRNGKey(0), 3)
+    params = net.init(k1, jnp.zeros(4), jnp.zeros(2))
+    obs = jax.random.normal(k2, (5, 4))
+    S = 4
+    actions = jax.random.normal(k3, (5, S, 2))
+    pred = core.predict(net, params, obs, actions, S, with_reward=True)
+
+    s = net.encode(params, obs)
+    np.testing.assert_allclose(pred.value[:, 0], net.value(params, s), rtol=1e-6)
+    for i in range(S - 1):
+        out = core.core_step(net, params, s, actions[:, i])
+        np.testing.assert_allclose(pred.mean[:, i], out.mean, rtol=1e-5, atol=1e-7)
+        np.testing.assert_allclose(pred.reward[:, i], out.reward, rtol=1e-5, atol=1e-7)
+        np.testing.assert_allclose(pred.states[:, i + 1], out.next_state, rtol=1e-5, atol=1e-7)
+        np.testing.assert_allclose(pred.value[:, i + 1], out.next_value, rtol=1e-5, atol=1e-7)
+        s = out.next_state
+
+
+def test_abstract_state_is_unit_length_after_every_transition():
+    net = make_network("ppn", 3, hidden_size=16)
+    k1, k2, k3 = jax.random.split(jax.random.PRNGKey(1), 3)
+    params = net.init(k1, jnp.zeros(6), jnp.zeros(3))
+    states = core.rollout_states(net, params, net.encode(params, 10 * jax.random.normal(k2, (7, 6))),
+                                 5 * jax.random.normal(k3, (7, 10, 3)), 11)
+    assert states.shape == (7, 11, 16)
+    np.testing.assert_allclose(np.linalg.norm(np.asarray(states), axis=-1), 1.0, rtol=1e-5)

@@ -1,0 +1,158 @@
+"""PPN's loss against the NumPy reference, the paper's Remark (PPN reduces to PPO2), and clipped gradients."""
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+import reference
+
+from ppn_jax import core, distribution, losses
+from ppn_jax.networks import make_network
+
+OBS, ACT, B = 5, 3, 6
+COEFS = losses.LossCoefs(*(jnp.float32(x) for x in (0.2, 0.15, 0.25, 0.5, 1.0, 0.01)))
+
+
+def setup(num_states, seed=0, noise=0.3):
+    """A PPN network with random parameters and a random batch whose references lie near its predictions."""
+    net = make_network("ppn", ACT, hidden_size=16)
+    keys = jax.random.split(jax.random.PRNGKey(seed), 12)
+    params = {"net": net.init(keys[0], jnp.zeros(OBS), jnp.zeros(ACT))}
+    obs = jax.random.normal(keys[1], (B, OBS))
+    actions = jax.random.normal(keys[2], (B, num_states, ACT))
+    log_std = jnp.full((ACT,), -0.5)
+    pred = core.predict(net, params["net"], obs, actions, num_states, True)
+    logp = distribution.log_prob(actions, pred.mean, log_std)
+
+    def near(x, k):
+        return x + noise * jax.random.normal(keys[k], x.shape)
+
+    mask = np.ones((B, num_states), np.float32)
+    for n in range(B):  # episode ends at various depths; m^0 = 1 always
+        mask[n, 1 + n % num_states:] = 0.0 if num_states > 1 and n % 2 else 1.0
+    batch = losses.LossInputs(
+        obs=obs, actions=actions,
+        advantages=jax.random.normal(keys[3], (B, num_states)),
+        returns=near(pred.value, 4), rewards=near(pred.reward, 5),
+        logp_old=near(logp, 6), mask=jnp.asarray(mask),
+        ref_logp=near(logp, 7), ref_value=near(pred.value, 8), ref_reward=near(pred.reward, 9),
+    )
+    return net, params, batch, log_std
+
+
+@pytest.mark.parametrize("regression", ["huber", "squared"])
+@pytest.mark.parametrize("clip_heads", [True, False])
+@pytest.mark.parametrize("depths", [(2, 2, 2), (3, 1, 2), (1, 0, 0)])
+def test_ppn_loss_matches_numpy_reference(depths, clip_heads, regression):
+    d_pi, d_v, d_r = depths
+    num_states = max(d_pi, d_v + 1, d_r)
+    net, params, batch, log_std = setup(num_states)
+    settings = losses.LossSettings(d_pi, d_v, d_r, num_states, clip_heads, regression)
+    loss, metrics = losses.ppn_loss(params, batch, log_std, net, settings, COEFS)
+    want = reference.ppn_loss(
+        params["net"]["params"], batch, log_std, d_pi, d_v, d_r, *(float(c) for c in COEFS),
+        h=reference.huber if regression == "huber" else reference.squared, clip_heads=clip_heads,
+    )
+    np.testing.assert_allclose(float(loss), want, rtol=2e-5, atol=1e-6)
+    assert metrics.policy.shape == (num_states,)
+
+
+def ppo2_loss(params, net, obs, actions, advantages, returns, logp_old, value_old, log_std, eps, vf_coef):
+    """PPO2 as OpenAI baselines writes it (clipped ratio, clipped value, 0.5 * squared error), in JAX."""
+    s = net.encode(params["net"], obs)
+    logp = distribution.log_prob(actions, net.policy_mean(params["net"], s), log_std)
+    ratio = jnp.exp(logp - logp_old)
+    pg_loss = jnp.mean(jnp.maximum(-advantages * ratio, -advantages * jnp.clip(ratio, 1 - eps, 1 + eps)))
+    v = net.value(params["net"], s)
+    v_clip = value_old + jnp.clip(v - value_old, -eps, eps)
+    vf_loss = 0.5 * jnp.mean(jnp.maximum(jnp.square(v - returns), jnp.square(v_clip - returns)))
+    return pg_loss + vf_coef * vf_loss
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_remark_ppn_reduces_to_ppo2_in_loss_and_gradients(seed):
+    net, params, batch, log_std = setup(1, seed=seed, noise=0.5)
+    batch = batch._replace(ref_logp=batch.logp_old, mask=jnp.ones_like(batch.mask))  # PPO2's own references
+    coefs = COEFS._replace(value_clip_eps=COEFS.clip_eps, alpha_h=jnp.float32(0.0))
+    settings = losses.LossSettings(d_pi=1, d_v=0, d_r=0, num_states=1, clip_heads=True, regression="squared")
+
+    def ppn(p):
+        return losses.ppn_loss(p, batch, log_std, net, settings, coefs)[0]
+
+    def ppo2(p):
+        return ppo2_loss(p, net, batch.obs, batch.actions[:, 0], batch.advantages[:, 0], batch.returns[:, 0],
+                         batch.logp_old[:, 0], batch.ref_value[:, 0], log_std, coefs.clip_eps, coefs.alpha_v)
+
+    np.testing.assert_allclose(float(ppn(params)), float(ppo2(params)), rtol=1e-6)
+    for g_ppn, g_ppo2 in zip(jax.tree.leaves(jax.grad(ppn)(params)), jax.tree.leaves(jax.grad(ppo2)(params)),
+                             strict=True):
+        np.testing.assert_allclose(np.asarray(g_ppn), np.asarray(g_ppo2), rtol=1e-5, atol=1e-7)
+
+
+def single_head_coefs(head):
+    zero, one = jnp.float32(0.0), jnp.float32(1.0)
+    return COEFS._replace(alpha_v=one if head == "value" else zero, alpha_r=one if head == "reward" else zero,
+                          alpha_h=zero)
+
+
+@pytest.mark.parametrize("head", ["policy", "value", "reward"])
+def test_gradient_is_zero_where_the_clipped_term_is_selected(head):
+    net, params, batch, log_std = setup(1)
+    pred = core.predict(net, params["net"], batch.obs, batch.actions, 1, True)
+    logp = distribution.log_prob(batch.actions, pred.mean, log_std)
+    eps = 0.2
+    # Push every reference so that the prediction lies outside the clip range, moving away from the target.
+    batch = batch._replace(
+        advantages=jnp.ones_like(batch.advantages) if head == "policy" else jnp.zeros_like(batch.advantages),
+        logp_old=logp - 1.0, ref_logp=logp - 1.0,  # ratio e > 1 + eps with A > 0
+        ref_value=pred.value - 1.0, returns=pred.value + 1.0,  # clipped value ref + eps is farther from R
+        ref_reward=pred.reward - 1.0, rewards=pred.reward + 1.0,
+    )
+    settings = losses.LossSettings(d_pi=1, d_v=0, d_r=1, num_states=1, clip_heads=True, regression="huber")
+    coefs = single_head_coefs(head)._replace(clip_eps=jnp.float32(eps))
+    grads, metrics = jax.grad(losses.ppn_loss, has_aux=True)(params, batch, log_std, net, settings, coefs)
+    assert float(getattr(metrics, f"{head}_clip_frac")[0]) == 1.0
+    assert all(float(jnp.max(jnp.abs(g))) == 0.0 for g in jax.tree.leaves(grads))
+    # and the same batch with the heads unclipped ('none') does move the value and reward heads
+    if head != "policy":
+        unclipped = settings._replace(clip_heads=False)
+        grads = jax.grad(lambda p: losses.ppn_loss(p, batch, log_std, net, unclipped, coefs)[0])(params)
+        assert any(float(jnp.max(jnp.abs(g))) > 0.0 for g in jax.tree.leaves(grads))
+
+
+def test_masked_terms_contribute_nothing():
+    net, params, batch, log_std = setup(3)
+    settings = losses.LossSettings(d_pi=3, d_v=2, d_r=3, num_states=3, clip_heads=True, regression="huber")
+    masked = batch.mask[:, 1:] == 0
+    garbage = batch._replace(
+        advantages=batch.advantages.at[:, 1:].set(jnp.where(masked, 1e6, batch.advantages[:, 1:])),
+        returns=batch.returns.at[:, 1:].set(jnp.where(masked, -1e6, batch.returns[:, 1:])),
+        rewards=batch.rewards.at[:, 1:].set(jnp.where(masked, 1e6, batch.rewards[:, 1:])),
+    )
+    assert bool(jnp.any(masked))
+    a = losses.ppn_loss(params, batch, log_std, net, settings, COEFS)[0]
+    b = losses.ppn_loss(params, garbage, log_std, net, settings, COEFS)[0]
+    assert float(a) == float(b)
+
+
+def test_grounded_and_ungrounded_references_coincide_at_depth_zero_and_differ_beyond():
+    """Grounded: old heads at the real states s^0_{t+i}; ungrounded: old heads along the predicted s^i_t."""
+    net = make_network("ppn", ACT, hidden_size=16)
+    k1, k2, k3 = jax.random.split(jax.random.PRNGKey(3), 3)
+    old_params = net.init(k1, jnp.zeros(OBS), jnp.zeros(ACT))
+    T, S = 6, 3
+    seg_obs = jax.random.normal(k2, (T, 1, OBS))  # one env's segment
+    seg_actions = jax.random.normal(k3, (T, 1, ACT))
+    log_std = jnp.full((ACT,), -0.5)
+    from ppn_jax import targets
+
+    s0 = net.encode(old_params, seg_obs)
+    seg_logp = distribution.log_prob(seg_actions, net.policy_mean(old_params, s0), log_std)
+    grounded = (targets.windows(seg_logp, S), targets.windows(net.value(old_params, s0), S),
+                targets.windows(net.reward(old_params, s0, seg_actions), S))
+    ungrounded = losses.ungrounded_references(
+        net, old_params, targets.samples(seg_obs), targets.windows(seg_actions, S), log_std, S, True
+    )
+    for g, u in zip(grounded, ungrounded, strict=True):
+        np.testing.assert_allclose(np.asarray(g[:, 0]), np.asarray(u[:, 0]), rtol=1e-5, atol=1e-6)
+        assert float(jnp.min(jnp.abs(g[: T - S, 1:] - u[: T - S, 1:]))) > 0.0

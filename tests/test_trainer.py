@@ -1,0 +1,65 @@
+"""Whole training runs on the toy task: learning, determinism, and seed-vmap equivalence."""
+
+import jax
+import numpy as np
+import pytest
+
+from ppn_jax import Config, make_train
+
+TOY = Config(task="toy_balance", num_envs=16, unroll_length=32, num_minibatches=4, episode_length=100,
+             iterations_per_chunk=10, total_steps=16 * 32 * 40)
+
+
+@pytest.mark.parametrize("variant", [
+    dict(algo="ppo2"),
+    dict(algo="ppo2", network="baselines", std_mode="learned"),
+    dict(algo="ppn", depth=2),
+    dict(algo="ppn", depth=2, clipping="ungrounded"),
+], ids=["ppo2", "ppo2-baselines", "ppn-d2", "ppn-d2-ungrounded"])
+def test_short_run_learns_past_what_a_random_policy_gets(variant):
+    trainer = make_train(TOY.replace(**variant))
+    _, metrics = jax.jit(trainer.train)(jax.random.PRNGKey(0))
+    returns = np.asarray(metrics.episode_return)
+    # The first iteration acts nearly at random (policy mean ~ 0): episodes fall after a few dozen steps.
+    assert returns[0] < 40
+    assert returns[-5:].mean() > 80, returns
+
+
+def small(**changes):
+    return TOY.replace(total_steps=16 * 32 * 2, iterations_per_chunk=2, **changes)
+
+
+@pytest.mark.parametrize("variant", [dict(algo="ppo2"), dict(algo="ppn", depth=2)], ids=["ppo2", "ppn"])
+def test_same_seed_same_result_and_vmapped_seed_equals_single_run(variant):
+    trainer = make_train(small(**variant))
+    train = jax.jit(trainer.train)
+    single = [train(jax.random.PRNGKey(k)) for k in (3, 4)]
+    again = train(jax.random.PRNGKey(3))
+    for a, b in zip(jax.tree.leaves(single[0]), jax.tree.leaves(again), strict=True):
+        np.testing.assert_array_equal(np.asarray(a), np.asarray(b))
+
+    # Batched kernels round differently from unbatched ones, so allow float noise; a clip fraction counts
+    # comparisons, and a borderline one may flip.
+    batched = jax.jit(jax.vmap(trainer.train))(jax.vmap(jax.random.PRNGKey)(np.array([3, 4])))
+    for k in range(2):
+        leaves = jax.tree_util.tree_flatten_with_path(single[k])[0]
+        for (path, a), b in zip(leaves, jax.tree.leaves(batched), strict=True):
+            atol = 2e-3 if "clip_frac" in jax.tree_util.keystr(path) else 2e-5
+            np.testing.assert_allclose(np.asarray(a), np.asarray(b)[k], rtol=2e-4, atol=atol)
+
+
+def test_hyperparameters_can_be_vmapped_without_recompiling():
+    from ppn_jax import hyperparams
+
+    config = small(algo="ppo2")
+    trainer = make_train(config)
+    hp = hyperparams(config)
+    stacked = jax.tree.map(lambda x: np.stack([x, x]), hp)._replace(learning_rate=np.array([3e-4, 0.0], np.float32))
+    keys = jax.vmap(jax.random.PRNGKey)(np.array([0, 0]))
+    state, _ = jax.jit(jax.vmap(trainer.train))(keys, stacked)
+    init = jax.jit(jax.vmap(trainer.init))(keys, stacked)
+    moved = [float(np.max(np.abs(a - b))) for a, b in zip(jax.tree.leaves(state.params),
+                                                          jax.tree.leaves(init.params), strict=True)]
+    frozen = [float(np.max(np.abs(a[1] - b[1]))) for a, b in zip(jax.tree.leaves(state.params),
+                                                                 jax.tree.leaves(init.params), strict=True)]
+    assert max(moved) > 0 and max(frozen) == 0.0  # learning rate 0 leaves agent 1's parameters untouched
