@@ -91,6 +91,8 @@ def train_run(config: Config) -> dict:
         progress.close()
         writer.close()
 
+    if config.eval_episodes:
+        summary_eval = evaluate_final(trainer, state)
     returns = runlog.final_returns(rows)
     values = [v for v in returns.values()]
     wall = time.time() - start
@@ -109,6 +111,36 @@ def train_run(config: Config) -> dict:
         "sps": round(config.num_iterations * config.batch_size * config.seeds / (time.time() - train_start), 1),
         "device": str(jax.devices()[0]),
     }
+    if config.eval_episodes:
+        summary.update(summary_eval)
     with open(os.path.join(run_dir, "summary.json"), "w") as f:
         json.dump(summary, f, indent=2)
     return summary
+
+
+def evaluate_final(trainer, state) -> dict:
+    """Deterministic mpc episodes of every seed's final policy (vmapped over seeds)."""
+    import jax
+    import numpy as np
+
+    from ppn_jax.evaluate import run_episodes
+    from ppn_jax.trainer import current_log_std
+
+    config = trainer.config
+
+    def one_seed(state, key):
+        return run_episodes(
+            trainer.env, trainer.network, state.params["net"],
+            state.obs_stats if config.normalize_observations else None, current_log_std(config, state)[1], key,
+            num_episodes=config.eval_episodes, episode_length=config.episode_length, deterministic=True,
+            obs_clip=state.hparams.obs_clip,
+        )
+
+    keys = jax.vmap(jax.random.PRNGKey)(np.arange(config.seeds) + 10_000 + config.seed)
+    results = jax.device_get(jax.jit(jax.vmap(one_seed))(state, keys))
+    per_seed = results.returns.mean(axis=1)
+    return {
+        "eval_return_by_seed": {str(config.seed + k): float(v) for k, v in enumerate(per_seed)},
+        "eval_mean_return": float(per_seed.mean()),
+        "eval_std_return": float(per_seed.std()),
+    }

@@ -124,6 +124,9 @@ class Config:
     seeds: int = _field(1, "host", "Independent agents trained in one compiled program (vmap over seeds).")
     run_dir: str = _field("runs", "host", "Folder under which each run gets its own directory.")
     run_name: str | None = _field(None, "host", "Name of the run directory (default: task_algo_time).")
+    eval_episodes: int = _field(
+        0, "host", "Episodes per seed of a deterministic evaluation of the final policy (0: none), in summary.json."
+    )
     tensorboard: bool = _field(False, "host", "Also write TensorBoard event files (seed 0's metrics).")
     progress: bool = _field(True, "host", "Show a live progress line.")
 
@@ -299,7 +302,7 @@ def validate(config: Config) -> Config:
         "reward_clip_eps", "sigma_start", "sigma_end", "obs_clip", "reward_clip", "max_grad_norm",
     ):
         _positive(config, name)
-    for name in ("alpha_v", "alpha_r", "alpha_h", "seed"):
+    for name in ("alpha_v", "alpha_r", "alpha_h", "seed", "eval_episodes"):
         _non_negative(config, name)
     for name in ("gamma", "gae_lambda"):
         _unit_interval(config, name)

@@ -60,6 +60,13 @@ class Trainer(NamedTuple):
     train: Callable  # (key, hparams=None) -> (TrainState, IterationMetrics [num_iterations])
 
 
+def current_log_std(config: Config, state: TrainState) -> tuple[jax.Array, jax.Array]:
+    """(the schedule's log-std at the agent's env steps, the log-std the policy acts with now [A] or [])."""
+    hp = state.hparams
+    scheduled = distribution.scheduled_log_std(state.env_steps, config.total_steps, hp.sigma_start, hp.sigma_end)
+    return scheduled, state.params.get("log_std", scheduled)
+
+
 def explained_variance(prediction: jax.Array, target: jax.Array) -> jax.Array:
     return 1.0 - jnp.var(target - prediction) / jnp.maximum(jnp.var(target), 1e-8)
 
@@ -177,10 +184,8 @@ def make_train(config: Config) -> Trainer:
     def iteration(state: TrainState) -> tuple[TrainState, IterationMetrics]:
         hp = state.hparams
         key, update_key = jax.random.split(state.key)
-        scheduled = distribution.scheduled_log_std(
-            state.env_steps, config.total_steps, hp.sigma_start, hp.sigma_end
-        )
-        log_std = jnp.broadcast_to(state.params.get("log_std", scheduled), (action_size,))
+        scheduled, acting = current_log_std(config, state)
+        log_std = jnp.broadcast_to(acting, (action_size,))
         carry, traj = rollout.collect(
             env, net, state.params, state.obs_stats, log_std, state.rollout,
             unroll_length=T, episode_length=config.episode_length, gamma=hp.gamma, obs_clip=hp.obs_clip,

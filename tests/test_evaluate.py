@@ -1,0 +1,66 @@
+"""The transition-ablation action selection: repeat repeats, trajectory calls the core module d times."""
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+from ppn_jax import core, envs
+from ppn_jax.evaluate import make_planner, run_episodes
+from ppn_jax.networks import make_network
+
+OBS, ACT, D = 3, 2, 4
+
+
+def setup():
+    net = make_network("ppn", ACT, hidden_size=16)
+    k1, k2 = jax.random.split(jax.random.PRNGKey(0))
+    return net, net.init(k1, jnp.zeros(OBS), jnp.zeros(ACT)), jax.random.normal(k2, (5, OBS))
+
+
+def test_repeat_plans_one_sampled_action_d_times():
+    net, params, obs = setup()
+    plan = make_planner("repeat", net, D, deterministic=False)(params, obs, jnp.zeros(ACT), jax.random.PRNGKey(1))
+    assert plan.shape == (5, D, ACT)
+    np.testing.assert_array_equal(plan, jnp.repeat(plan[:, :1], D, axis=1))
+    mean = net.policy_mean(params, net.encode(params, obs))
+    assert float(jnp.max(jnp.abs(plan[:, 0] - mean))) > 0.1  # sampled, not the mean
+
+
+def test_trajectory_calls_the_core_module_d_times_along_its_own_samples():
+    net, params, obs = setup()
+    calls = []
+
+    def counting_transition(p, s, a):
+        calls.append(1)
+        return net.transition(p, s, a)
+
+    counted = net._replace(transition=counting_transition)
+    key = jax.random.PRNGKey(2)
+    plan = make_planner("trajectory", counted, D, deterministic=False)(params, obs, jnp.zeros(ACT), key)
+    assert len(calls) == D and plan.shape == (5, D, ACT)
+    # the same plan by hand: sample from the predicted policy, step the core module with that sample
+    state = net.encode(params, obs)
+    for i, step_key in enumerate(jax.random.split(key, D)):
+        out = core.core_step(net, params, state, plan[:, i])
+        expected = out.mean + jax.random.normal(step_key, out.mean.shape)  # std exp(0) = 1
+        np.testing.assert_allclose(plan[:, i], expected, rtol=1e-5, atol=1e-6)
+        state = out.next_state
+
+
+def test_mpc_deterministic_plan_is_the_policy_mean():
+    net, params, obs = setup()
+    plan = make_planner("mpc", net, 1, deterministic=True)(params, obs, jnp.zeros(ACT), jax.random.PRNGKey(3))
+    np.testing.assert_allclose(plan[:, 0], net.policy_mean(params, net.encode(params, obs)), rtol=1e-6)
+
+
+@pytest.mark.parametrize("mode", ["mpc", "trajectory", "repeat"])
+def test_run_episodes_counts_only_the_first_episode(mode):
+    env = envs.make_env("toy_balance")
+    net = make_network("ppn", env.action_size, hidden_size=16)
+    params = net.init(jax.random.PRNGKey(0), jnp.zeros(env.observation_size), jnp.zeros(env.action_size))
+    results = jax.jit(lambda key: run_episodes(env, net, params, None, jnp.zeros(2), key, mode=mode, depth=3,
+                                               num_episodes=6, episode_length=50))(jax.random.PRNGKey(4))
+    assert results.returns.shape == (6,)
+    assert np.all(results.lengths >= 1) and np.all(results.lengths <= 50)
+    assert np.all(results.returns <= results.lengths)  # reward <= 1 per step
