@@ -90,3 +90,11 @@ def test_help_lists_every_field():
     assert result.returncode == 0
     for name in cfg.FIELDS:
         assert f"--{name}" in result.stdout
+
+
+def test_readme_documents_every_field_with_its_default():
+    with open(os.path.join(ROOT, "README.md")) as f:
+        readme = f.read()
+    defaults = cfg.Config()
+    for name in cfg.FIELDS:
+        assert f"| `{name}` | `{getattr(defaults, name)!r}` |" in readme, name
