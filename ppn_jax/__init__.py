@@ -16,7 +16,10 @@ _API = {
     "TrainState": "ppn_jax.trainer",
     "Trainer": "ppn_jax.trainer",
     "make_train": "ppn_jax.trainer",
-    "train_run": "ppn_jax.cli",
+    "train_run": "ppn_jax.runner",
+    "load_policy": "ppn_jax.policy",
+    "load_agents": "ppn_jax.policy",
+    "run_episodes": "ppn_jax.evaluate",
 }
 
 __all__ = sorted(_API)

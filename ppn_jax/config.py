@@ -124,6 +124,11 @@ class Config:
     seeds: int = _field(1, "host", "Independent agents trained in one compiled program (vmap over seeds).")
     run_dir: str = _field("runs", "host", "Folder under which each run gets its own directory.")
     run_name: str | None = _field(None, "host", "Name of the run directory (default: task_algo_time).")
+    checkpoint_every: int = _field(
+        50, "host", "Save a checkpoint every this many iterations (a multiple of iterations_per_chunk; 0: only at "
+        "the end); one is always saved at the end and on Ctrl-C or SIGTERM."
+    )
+    keep_checkpoints: int = _field(3, "host", "How many of the newest checkpoints to keep.")
     eval_episodes: int = _field(
         0, "host", "Episodes per seed of a deterministic evaluation of the final policy (0: none), in summary.json."
     )
@@ -300,9 +305,10 @@ def validate(config: Config) -> Config:
         "hidden_size", "episode_length", "num_envs", "unroll_length", "num_minibatches", "num_epochs",
         "total_steps", "iterations_per_chunk", "seeds", "learning_rate", "clip_eps", "value_clip_eps",
         "reward_clip_eps", "sigma_start", "sigma_end", "obs_clip", "reward_clip", "max_grad_norm",
+        "keep_checkpoints",
     ):
         _positive(config, name)
-    for name in ("alpha_v", "alpha_r", "alpha_h", "seed", "eval_episodes"):
+    for name in ("alpha_v", "alpha_r", "alpha_h", "seed", "eval_episodes", "checkpoint_every"):
         _non_negative(config, name)
     for name in ("gamma", "gae_lambda"):
         _unit_interval(config, name)
@@ -310,6 +316,11 @@ def validate(config: Config) -> Config:
         config.batch_size % config.num_minibatches == 0,
         f"num_minibatches={config.num_minibatches} is not accepted; it must divide num_envs * unroll_length = "
         f"{config.batch_size}.",
+    )
+    _check(
+        config.checkpoint_every % config.iterations_per_chunk == 0,
+        f"checkpoint_every={config.checkpoint_every} is not accepted; it must be a multiple of "
+        f"iterations_per_chunk={config.iterations_per_chunk} (or 0).",
     )
     if config.algo == "ppo2":
         for name in ("depth", "d_pi", "d_v", "d_r", "alpha_r"):

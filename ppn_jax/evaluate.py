@@ -124,3 +124,111 @@ def run_episodes(
     carry = _EvalCarry(env_state, plan0, jnp.ones((num_episodes,), bool), zeros, zeros, key)
     carry, _ = jax.lax.scan(one_step, carry, jnp.arange(episode_length))
     return EpisodeResults(carry.returns, carry.lengths)
+
+
+def episode_states(env, net: Network, params, obs_stats, log_std, key, *, episode_length: int, obs_clip=10.0):
+    """One deterministic mpc episode of a single env: (pipeline states stacked [T, ...], its length)."""
+    planner = make_planner("mpc", net, 1, deterministic=True)
+    env_state = envs.reset(env, key, 1)
+
+    def one_step(carry, _):
+        env_state, alive, key = carry
+        key, reset_key = jax.random.split(key)
+        obs = env_state.obs if obs_stats is None else normalize.normalize(obs_stats, env_state.obs, obs_clip)
+        action = jnp.clip(planner(params, obs, log_std, key)[:, 0], -1.0, 1.0)
+        env_state, result = envs.step(env, env_state, action, reset_key, episode_length)
+        pipeline_state = jax.tree.map(lambda x: x[0], env_state.inner.pipeline_state)
+        return (env_state, alive & ~(result.terminated[0] | result.truncated[0]), key), (pipeline_state, alive)
+
+    _, (states, alive) = jax.lax.scan(one_step, (env_state, jnp.array(True), key), None, length=episode_length)
+    return states, jnp.sum(alive)
+
+
+def render_html(env, states, length: int) -> str:
+    """brax's HTML viewer (three.js, loaded from a CDN by the browser) of the first `length` stacked states."""
+    from brax.io import html
+
+    frames = [jax.tree.map(lambda x, t=t: x[t], states) for t in range(length)]
+    return html.render(env.sys, frames)
+
+
+def main(argv: list[str] | None = None) -> int:
+    """`python -m ppn_jax.evaluate RUN_DIR [--episodes N] [--mode M] [--depth d] [--deterministic] [--render]`."""
+    import argparse
+    import json
+    import os
+    import sys
+
+    import numpy as np
+
+    from ppn_jax.checkpoint import CheckpointError
+    from ppn_jax.config import ConfigError
+    from ppn_jax.policy import load_agents
+
+    parser = argparse.ArgumentParser(prog="python -m ppn_jax.evaluate", description="Evaluate a run's checkpoint.")
+    parser.add_argument("run_dir")
+    parser.add_argument("--episodes", type=int, default=10, help="episodes per seed")
+    parser.add_argument("--mode", choices=MODES, default="mpc", help="action selection (transition ablation)")
+    parser.add_argument("--depth", type=int, default=None, help="plan length d for trajectory/repeat (default: the "
+                        "run's depth, 1 for ppo2)")
+    parser.add_argument("--deterministic", action="store_true", help="act with the policy mean, no sampling")
+    parser.add_argument("--iteration", type=int, default=None, help="checkpoint to load (default: the newest)")
+    parser.add_argument("--render", action="store_true", help="also write an HTML replay of one episode per seed")
+    args = parser.parse_args(argv)
+    if args.episodes < 1 or (args.depth is not None and args.depth < 1):
+        print("error: --episodes and --depth must be at least 1.", file=sys.stderr)
+        return 2
+    try:
+        agents = load_agents(args.run_dir, args.iteration)
+    except (ConfigError, CheckpointError) as e:
+        print(f"error: {e}", file=sys.stderr)
+        return 2
+    config = agents.config
+    depth = args.depth or (1 if config.algo == "ppo2" else config.depths[0])
+    if args.mode == "trajectory" and agents.network.transition is None:
+        print("error: --mode trajectory needs a network with a transition model (network ppn).", file=sys.stderr)
+        return 2
+    if args.render and config.task == "toy_balance":
+        print("error: --render needs an MJX task; toy_balance has nothing to draw.", file=sys.stderr)
+        return 2
+    env = envs.make_env(config.task)
+    stats = agents.obs_stats
+
+    def one_seed(params, stats, log_std, obs_clip, key):
+        return run_episodes(env, agents.network, params, stats, log_std, key, mode=args.mode, depth=depth,
+                            num_episodes=args.episodes, episode_length=config.episode_length,
+                            deterministic=args.deterministic, obs_clip=obs_clip)
+
+    keys = jax.vmap(jax.random.PRNGKey)(np.asarray(agents.seeds) + 20_000)
+    results = jax.device_get(jax.jit(jax.vmap(one_seed))(agents.params, stats, agents.log_std, agents.obs_clip,
+                                                          keys))
+    per_seed = results.returns.mean(axis=1)
+    report = {
+        "run_dir": args.run_dir, "task": config.task, "algo": config.algo, "iteration": agents.iteration,
+        "mode": args.mode, "depth": depth, "deterministic": args.deterministic, "episodes": args.episodes,
+        "returns_by_seed": {str(s): results.returns[k].tolist() for k, s in enumerate(agents.seeds)},
+        "lengths_by_seed": {str(s): results.lengths[k].tolist() for k, s in enumerate(agents.seeds)},
+        "mean_return_by_seed": {str(s): float(per_seed[k]) for k, s in enumerate(agents.seeds)},
+        "mean_return": float(per_seed.mean()),
+        "std_return": float(per_seed.std()),
+    }
+    name = f"eval_{args.mode}_d{depth}{'_deterministic' if args.deterministic else ''}.json"
+    with open(os.path.join(args.run_dir, name), "w") as f:
+        json.dump(report, f, indent=2)
+    if args.render:
+        render = jax.jit(lambda p, s, ls, c, k: episode_states(env, agents.network, p, s, ls, k,
+                                                               episode_length=config.episode_length, obs_clip=c))
+        for k, seed in enumerate(agents.seeds):
+            pick = lambda tree, k=k: jax.tree.map(lambda x: x[k], tree)  # noqa: E731
+            states, length = render(pick(agents.params), pick(stats) if stats is not None else None,
+                                    agents.log_std[k], agents.obs_clip[k], jax.random.PRNGKey(seed))
+            path = os.path.join(args.run_dir, f"episode_seed{seed}.html")
+            with open(path, "w") as f:
+                f.write(render_html(env, jax.device_get(states), int(length)))
+            print(f"wrote {path} ({int(length)} steps)", file=sys.stderr)
+    print(json.dumps({k: report[k] for k in ("mode", "depth", "mean_return", "std_return")}))
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -41,7 +41,7 @@ def metric_rows(metrics, first_iteration: int, first_seed: int) -> list[dict[str
     loss = metrics.loss._asdict()
     fields = {LOSS_NAMES.get(k, k): np.asarray(v) for k, v in loss.items()}
     for name in ("grad_norm", "explained_variance", "learning_rate", "policy_std", "episode_return",
-                 "episode_length", "episodes", "env_steps"):
+                 "episode_length", "episodes", "env_steps", "finite"):
         fields[name] = np.asarray(getattr(metrics, name))
     num_seeds, num_iterations = fields["env_steps"].shape
     rows = []
@@ -97,6 +97,18 @@ def read_metrics(path: str) -> list[dict[str, Any]]:
             except json.JSONDecodeError:
                 continue
     return rows
+
+
+def truncate_metrics(run_dir: str, iterations: int) -> None:
+    """Drop the rows after `iterations` (written after the checkpoint a run resumes from); atomic replace."""
+    path = os.path.join(run_dir, "metrics.jsonl")
+    if not os.path.exists(path):
+        return
+    kept = [row for row in read_metrics(path) if row["iteration"] <= iterations]
+    tmp = path + ".tmp"
+    with open(tmp, "w") as f:
+        f.write("".join(json.dumps(row) + "\n" for row in kept))
+    os.replace(tmp, path)
 
 
 def final_returns(rows: list[dict[str, Any]], last: int = 10) -> dict[int, float | None]:

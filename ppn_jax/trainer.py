@@ -48,6 +48,7 @@ class IterationMetrics:
     episode_length: jax.Array
     episodes: jax.Array  # how many finished
     env_steps: jax.Array  # after this iteration
+    finite: jax.Array  # bool: the loss and every parameter are finite
 
 
 class Trainer(NamedTuple):
@@ -65,6 +66,10 @@ def current_log_std(config: Config, state: TrainState) -> tuple[jax.Array, jax.A
     hp = state.hparams
     scheduled = distribution.scheduled_log_std(state.env_steps, config.total_steps, hp.sigma_start, hp.sigma_end)
     return scheduled, state.params.get("log_std", scheduled)
+
+
+def all_finite(tree) -> jax.Array:
+    return jnp.all(jnp.stack([jnp.all(jnp.isfinite(x)) for x in jax.tree.leaves(tree)]))
 
 
 def explained_variance(prediction: jax.Array, target: jax.Array) -> jax.Array:
@@ -221,6 +226,7 @@ def make_train(config: Config) -> Trainer:
             episode_length=jnp.sum(traj.step.finished_length) / jnp.maximum(episodes, 1),
             episodes=episodes,
             env_steps=env_steps,
+            finite=jnp.isfinite(loss_metrics.total) & all_finite(params),
         )
         return new_state, metrics
 

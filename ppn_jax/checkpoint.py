@@ -1,0 +1,121 @@
+"""Checkpoints of the whole training state (every seed) with orbax: save, find, restore, check.
+
+A checkpoint holds the `TrainState` of all vmapped agents (parameters, optimiser state, normaliser statistics, RNG
+keys, env states, counters, hyperparameters) and a JSON record of what made it (the config, task and sizes).
+Orbax writes each into a temporary folder and renames it when complete, so a save killed midway leaves no folder
+that looks like a checkpoint; only committed steps are listed.
+"""
+
+from __future__ import annotations
+
+import os
+from typing import Any
+
+import jax
+import orbax.checkpoint as ocp
+
+from ppn_jax.config import Config, to_dict
+
+CHECKPOINT_DIR = "checkpoints"
+
+
+class CheckpointError(RuntimeError):
+    """A checkpoint that cannot be used; the message is one sentence for the user."""
+
+
+def checkpoint_dir(run_dir: str) -> str:
+    return os.path.abspath(os.path.join(run_dir, CHECKPOINT_DIR))
+
+
+def _manager(run_dir: str, keep: int | None, read_only: bool) -> ocp.CheckpointManager:
+    options = ocp.CheckpointManagerOptions(
+        max_to_keep=keep, enable_async_checkpointing=False, create=not read_only, read_only=read_only
+    )
+    return ocp.CheckpointManager(checkpoint_dir(run_dir), options=options, item_names=("state", "meta"))
+
+
+def describe(config: Config, obs_size: int, action_size: int, iteration: int) -> dict[str, Any]:
+    return {"config": to_dict(config), "task": config.task, "obs_size": obs_size, "action_size": action_size,
+            "seeds": config.seeds, "iteration": iteration}
+
+
+class Saver:
+    """Saves every few iterations, keeping the last `keep` checkpoints."""
+
+    def __init__(self, run_dir: str, keep: int):
+        self._manager = _manager(run_dir, keep, read_only=False)
+
+    def save(self, iteration: int, state, meta: dict[str, Any]) -> None:
+        self._manager.save(
+            iteration,
+            args=ocp.args.Composite(state=ocp.args.StandardSave(state), meta=ocp.args.JsonSave(meta)),
+            force=True,
+        )
+        self._manager.wait_until_finished()
+
+    def close(self) -> None:
+        self._manager.close()
+
+
+def saved_iterations(run_dir: str) -> list[int]:
+    """Committed checkpoints of a run, oldest first (empty if there are none)."""
+    if not os.path.isdir(checkpoint_dir(run_dir)):
+        return []
+    manager = _manager(run_dir, None, read_only=True)
+    try:
+        return sorted(manager.all_steps())
+    finally:
+        manager.close()
+
+
+def latest_iteration(run_dir: str) -> int:
+    steps = saved_iterations(run_dir)
+    if not steps:
+        raise CheckpointError(f"run directory {run_dir} has no checkpoint to resume from.")
+    return steps[-1]
+
+
+def read_meta(run_dir: str, iteration: int) -> dict[str, Any]:
+    """The JSON record saved beside a checkpoint's state."""
+    manager = _manager(run_dir, None, read_only=True)
+    try:
+        return manager.restore(iteration, args=ocp.args.Composite(meta=ocp.args.JsonRestore())).meta
+    except Exception as e:  # orbax raises many kinds for damaged files
+        raise CheckpointError(
+            f"checkpoint {iteration} in {checkpoint_dir(run_dir)} cannot be read ({type(e).__name__}); "
+            "it may be truncated or corrupt."
+        ) from None
+    finally:
+        manager.close()
+
+
+def check_compatible(meta: dict[str, Any], config: Config, obs_size: int, action_size: int, run_dir: str) -> None:
+    """Refuse a checkpoint made for another task, observation or action size, or seed count."""
+    for name, want in (("task", config.task), ("obs_size", obs_size), ("action_size", action_size),
+                       ("seeds", config.seeds)):
+        if meta.get(name) != want:
+            raise CheckpointError(
+                f"the checkpoint in {run_dir} was made with {name}={meta.get(name)!r}, but this run has "
+                f"{name}={want!r}."
+            )
+
+
+def restore_state(run_dir: str, iteration: int, abstract_state):
+    """The state of a checkpoint, in the structure of `abstract_state` (from jax.eval_shape). Reads only."""
+    manager = _manager(run_dir, None, read_only=True)
+    try:
+        state = manager.restore(
+            iteration, args=ocp.args.Composite(state=ocp.args.StandardRestore(abstract_state))
+        ).state
+    except Exception as e:
+        detail = str(e).splitlines()[0][:160] if str(e) else ""
+        raise CheckpointError(
+            f"checkpoint {iteration} in {checkpoint_dir(run_dir)} cannot be restored ({type(e).__name__}: "
+            f"{detail}); it may be truncated or corrupt."
+        ) from None
+    finally:
+        manager.close()
+    for a, b in zip(jax.tree.leaves(state), jax.tree.leaves(abstract_state), strict=True):
+        if a.shape != b.shape or a.dtype != b.dtype:
+            raise CheckpointError(f"checkpoint {iteration} in {run_dir} does not match this run's shapes.")
+    return state

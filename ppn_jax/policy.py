@@ -1,0 +1,104 @@
+"""Trained agents out of a run directory: `load_policy` for deployment, `load_agents` for evaluation.
+
+Both read the run's config.yaml and a checkpoint's parameters and observation statistics; neither builds the
+trainer, compiles the training step or touches the env.
+"""
+
+from __future__ import annotations
+
+import os
+from collections.abc import Callable
+from typing import Any, NamedTuple
+
+import jax
+import jax.numpy as jnp
+import orbax.checkpoint as ocp
+
+from ppn_jax import checkpoint, distribution, normalize
+from ppn_jax.config import Config
+from ppn_jax.networks import Network, make_network
+
+
+class Agents(NamedTuple):
+    """Every seed of a checkpoint; array leaves have a leading seed axis [N, ...]."""
+
+    config: Config
+    network: Network
+    params: Any  # network parameters
+    obs_stats: normalize.RunningStats | None  # None when the run did not normalise observations
+    log_std: jax.Array  # [N, A] the log-std the policy acted with at the checkpoint
+    obs_clip: jax.Array  # [N]
+    iteration: int
+    seeds: list[int]
+
+
+def load_agents(run_dir: str, iteration: int | None = None) -> Agents:
+    """Load a run's checkpoint (default: the newest). Raises ConfigError / CheckpointError with one sentence."""
+    from ppn_jax.runner import resume_config
+
+    config = resume_config(run_dir, {})
+    iteration = checkpoint.latest_iteration(run_dir) if iteration is None else iteration
+    meta = checkpoint.read_meta(run_dir, iteration)
+    manager = ocp.CheckpointManager(
+        checkpoint.checkpoint_dir(run_dir), options=ocp.CheckpointManagerOptions(read_only=True),
+        item_names=("state", "meta"),
+    )
+    try:
+        raw = manager.restore(iteration, args=ocp.args.Composite(state=ocp.args.StandardRestore())).state
+    except Exception as e:
+        raise checkpoint.CheckpointError(
+            f"checkpoint {iteration} in {checkpoint.checkpoint_dir(run_dir)} cannot be read ({type(e).__name__}); "
+            "it may be truncated or corrupt."
+        ) from None
+    finally:
+        manager.close()
+    hp = raw["hparams"]
+    if "log_std" in raw["params"]:
+        log_std = jnp.asarray(raw["params"]["log_std"])
+    else:
+        scheduled = distribution.scheduled_log_std(
+            jnp.asarray(raw["env_steps"]), config.total_steps, jnp.asarray(hp["sigma_start"]),
+            jnp.asarray(hp["sigma_end"]),
+        )
+        log_std = jnp.broadcast_to(scheduled[:, None], (config.seeds, meta["action_size"]))
+    stats = raw["obs_stats"]
+    return Agents(
+        config=config,
+        network=make_network(config.network, meta["action_size"], config.hidden_size),
+        params=jax.tree.map(jnp.asarray, raw["params"]["net"]),
+        obs_stats=normalize.RunningStats(*(jnp.asarray(stats[k]) for k in ("mean", "var", "count")))
+        if config.normalize_observations else None,
+        log_std=log_std,
+        obs_clip=jnp.asarray(hp["obs_clip"]),
+        iteration=iteration,
+        seeds=list(range(config.seed, config.seed + config.seeds)),
+    )
+
+
+def _select(tree, index: int):
+    return jax.tree.map(lambda x: x[index], tree)
+
+
+def load_policy(run_dir: str, seed: int | None = None, iteration: int | None = None) -> Callable:
+    """A jit-able policy of one seed: `act(obs [..., O], key=None) -> action [..., A]` in the env's bounds.
+
+    The observation normaliser is folded in. Without a key the action is the policy mean (deterministic); with a
+    key it is sampled with the std the policy had at the checkpoint. `seed` is the agent's seed as in the metrics
+    (default: the run's first).
+    """
+    agents = load_agents(run_dir, iteration)
+    seed = agents.seeds[0] if seed is None else seed
+    if seed not in agents.seeds:
+        raise ValueError(f"seed {seed} is not in {os.path.abspath(run_dir)}; it has seeds {agents.seeds}")
+    k = agents.seeds.index(seed)
+    net, params, log_std = agents.network, _select(agents.params, k), agents.log_std[k]
+    stats = None if agents.obs_stats is None else _select(agents.obs_stats, k)
+    obs_clip = agents.obs_clip[k]
+
+    def act(obs, key=None):
+        x = obs if stats is None else normalize.normalize(stats, obs, obs_clip)
+        mean = net.policy_mean(params, net.encode(params, x))
+        action = mean if key is None else distribution.sample(key, mean, log_std)
+        return jnp.clip(action, -1.0, 1.0)
+
+    return act

@@ -1,0 +1,246 @@
+"""Checkpoints, exact resume, interruption, bad input, non-finite stops, load_policy and the evaluation command.
+
+All on the toy task through the real command (subprocesses), so signals, exit codes and fresh processes are real.
+"""
+
+import json
+import os
+import shutil
+import signal
+import subprocess
+import sys
+import time
+
+import jax
+import numpy as np
+import orbax.checkpoint as ocp
+import pytest
+
+from ppn_jax import checkpoint, runlog
+
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+TOY = ["--config", os.path.join(ROOT, "configs/toy_balance_ppn_d2.yaml"), "--iterations_per_chunk", "2",
+       "--checkpoint_every", "4", "--keep_checkpoints", "2", "--progress", "false"]
+
+
+def command(*args, script=None, **kwargs):
+    argv = [sys.executable, "-c", script, *args] if script else [sys.executable, os.path.join(ROOT, "train.py"), *args]
+    return subprocess.run(argv, capture_output=True, text=True, cwd=ROOT, timeout=600, **kwargs)
+
+
+def raw_state(run_dir, iteration):
+    manager = ocp.CheckpointManager(checkpoint.checkpoint_dir(run_dir),
+                                    options=ocp.CheckpointManagerOptions(read_only=True), item_names=("state", "meta"))
+    try:
+        return manager.restore(iteration, args=ocp.args.Composite(state=ocp.args.StandardRestore())).state
+    finally:
+        manager.close()
+
+
+def rows_without_time(run_dir):
+    rows = runlog.read_metrics(os.path.join(run_dir, "metrics.jsonl"))
+    return [{k: v for k, v in row.items() if k != "wall_s"} for row in rows]
+
+
+def snapshot(folder):
+    """Every file under folder with its size and modification time."""
+    out = {}
+    for dirpath, _, files in os.walk(folder):
+        for name in files:
+            path = os.path.join(dirpath, name)
+            out[path] = (os.path.getsize(path), os.path.getmtime(path))
+    return out
+
+
+@pytest.fixture(scope="module")
+def finished_run(tmp_path_factory):
+    """A toy run of 40 iterations, uninterrupted."""
+    folder = tmp_path_factory.mktemp("runs")
+    result = command(*TOY, "--run_dir", str(folder), "--run_name", "whole")
+    assert result.returncode == 0, result.stderr[-2000:]
+    return str(folder / "whole")
+
+
+def test_checkpoints_keep_the_last_k(finished_run):
+    assert checkpoint.saved_iterations(finished_run) == [36, 40]
+
+
+def test_sigterm_then_resume_gives_the_uninterrupted_run_bit_for_bit(finished_run, tmp_path):
+    proc = subprocess.Popen([sys.executable, os.path.join(ROOT, "train.py"), *TOY, "--run_dir", str(tmp_path),
+                             "--run_name", "cut"], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd=ROOT)
+    metrics = tmp_path / "cut" / "metrics.jsonl"
+    deadline = time.time() + 300
+    while not (metrics.exists() and metrics.read_text().count("\n") >= 1) and time.time() < deadline:
+        time.sleep(0.05)
+    proc.send_signal(signal.SIGTERM)
+    _, err = proc.communicate(timeout=300)
+    assert proc.returncode == 0, err[-2000:]
+    run = str(tmp_path / "cut")
+    assert "Resume with: python train.py --resume" in err
+    stopped_at = checkpoint.saved_iterations(run)[-1]
+    assert stopped_at < 40  # really interrupted
+    assert max(r["iteration"] for r in runlog.read_metrics(str(metrics))) == stopped_at
+    assert not os.path.exists(os.path.join(run, "summary.json"))
+
+    result = command("--resume", run)
+    assert result.returncode == 0, result.stderr[-2000:]
+    whole, resumed = raw_state(finished_run, 40), raw_state(run, 40)
+    for a, b in zip(jax.tree.leaves(whole), jax.tree.leaves(resumed), strict=True):
+        np.testing.assert_array_equal(np.asarray(a), np.asarray(b))
+    assert rows_without_time(run) == rows_without_time(finished_run)
+
+
+def test_resume_refuses_overrides_that_change_the_program(finished_run):
+    result = command("--resume", finished_run, "--num_envs", "8")
+    assert result.returncode == 2
+    assert "num_envs cannot be changed when resuming" in result.stderr
+
+
+def test_resume_may_extend_the_run(finished_run, tmp_path):
+    run = str(tmp_path / "longer")
+    shutil.copytree(finished_run, run)
+    result = command("--resume", run, "--total_steps", str(512 * 44))
+    assert result.returncode == 0, result.stderr[-2000:]
+    assert checkpoint.saved_iterations(run)[-1] == 44
+    assert max(r["iteration"] for r in runlog.read_metrics(os.path.join(run, "metrics.jsonl"))) == 44
+
+
+def damage_truncate(run):
+    state_dir = os.path.join(checkpoint.checkpoint_dir(run), "40", "state")
+    files = [os.path.join(d, f) for d, _, fs in os.walk(state_dir) for f in fs]
+    biggest = max(files, key=os.path.getsize)
+    with open(biggest, "r+b") as f:
+        f.truncate(os.path.getsize(biggest) // 2)
+
+
+def damage_garbage(run):
+    meta_dir = os.path.join(checkpoint.checkpoint_dir(run), "40", "meta")
+    for d, _, fs in os.walk(meta_dir):
+        for f in fs:
+            with open(os.path.join(d, f), "w") as out:
+                out.write("\x00garbage{")
+
+
+def damage_other_task(run):
+    path = os.path.join(run, "config.yaml")
+    text = open(path).read().replace("task: toy_balance", "task: inverted_pendulum")
+    open(path, "w").write(text)
+
+
+def damage_config(run):
+    with open(os.path.join(run, "config.yaml"), "w") as f:
+        f.write("task: [toy_balance\n")
+
+
+def damage_no_checkpoints(run):
+    shutil.rmtree(checkpoint.checkpoint_dir(run))
+
+
+@pytest.mark.parametrize(("damage", "message"), [
+    (damage_truncate, "cannot be restored"),
+    (damage_garbage, "cannot be read"),
+    (damage_other_task, "was made with task='toy_balance', but this run has task='inverted_pendulum'"),
+    (damage_config, "does not parse as YAML"),
+    (damage_no_checkpoints, "has no checkpoint to resume from"),
+])
+def test_bad_run_directory_gives_one_sentence_and_touches_nothing(finished_run, tmp_path, damage, message):
+    run = str(tmp_path / "damaged")
+    shutil.copytree(finished_run, run)
+    damage(run)
+    before = snapshot(run)
+    result = command("--resume", run, "--total_steps", str(512 * 44))
+    assert result.returncode == 2, result.stderr[-2000:]
+    assert message in result.stderr and "Traceback" not in result.stderr
+    assert snapshot(run) == before
+
+
+def test_missing_run_directory(tmp_path):
+    result = command("--resume", str(tmp_path / "nothing"))
+    assert result.returncode == 2 and "does not exist" in result.stderr
+
+
+KILL_MID_SAVE = """
+import os, sys
+from orbax.checkpoint._src.path import atomicity
+from ppn_jax import cli
+original = atomicity.AtomicRenameTemporaryPath.finalize
+async def finalize(self):
+    if os.path.basename(str(self._final_path)) == "8":
+        os._exit(9)  # dies after writing the second checkpoint's files, before committing it
+    return await original(self)
+atomicity.AtomicRenameTemporaryPath.finalize = finalize
+sys.exit(cli.main(sys.argv[1:]))
+"""
+
+
+def test_a_save_killed_midway_leaves_the_previous_checkpoint_loadable(tmp_path):
+    result = command(*TOY, "--run_dir", str(tmp_path), "--run_name", "killed", script=KILL_MID_SAVE)
+    assert result.returncode == 9
+    run = str(tmp_path / "killed")
+    assert checkpoint.saved_iterations(run) == [4]
+    resumed = command("--resume", run)
+    assert resumed.returncode == 0, resumed.stderr[-2000:]
+    assert checkpoint.saved_iterations(run) == [36, 40]
+
+
+NAN_REWARDS = """
+import sys
+import jax.numpy as jnp
+from ppn_jax import cli, envs
+original = envs.ToyBalance.step
+envs.ToyBalance.step = lambda self, state, action: original(self, state, action).replace(
+    reward=jnp.full((), jnp.nan))
+sys.exit(cli.main(sys.argv[1:]))
+"""
+
+
+def test_non_finite_loss_stops_naming_iteration_and_seed_and_keeps_the_last_good_checkpoint(finished_run, tmp_path):
+    run = str(tmp_path / "nan")
+    shutil.copytree(finished_run, run)
+    before = checkpoint.saved_iterations(run)
+    result = command("--resume", run, "--total_steps", str(512 * 48), script=NAN_REWARDS)
+    assert result.returncode == 1, result.stderr[-2000:]
+    assert "non-finite loss or parameters at iteration 41, seed 0" in result.stderr
+    assert "the last good checkpoint is iteration 40" in result.stderr
+    assert checkpoint.saved_iterations(run) == before
+
+
+LOAD_POLICY = """
+import sys, numpy as np, jax
+from ppn_jax import load_policy
+data = np.load(sys.argv[2])
+act = jax.jit(load_policy(sys.argv[1], seed=0))
+np.save(sys.argv[3], np.asarray(act(data["obs"])))
+"""
+
+
+def test_load_policy_in_a_fresh_process_reproduces_the_training_time_policy(finished_run, tmp_path):
+    from ppn_jax import normalize
+    from ppn_jax.runner import _restore, resume_config
+    from ppn_jax.trainer import make_train
+
+    config = resume_config(finished_run, {})
+    trainer = make_train(config)
+    state, _ = _restore(trainer, finished_run)
+    obs = np.random.default_rng(0).uniform(-1, 1, size=(32, 2)).astype(np.float32)
+    p = jax.tree.map(lambda x: x[0], state.params["net"])
+    stats = jax.tree.map(lambda x: x[0], state.obs_stats)
+    net = trainer.network
+    expected = np.clip(net.policy_mean(p, net.encode(p, normalize.normalize(stats, obs, 10.0))), -1, 1)
+    np.savez(tmp_path / "obs.npz", obs=obs)
+    result = command(finished_run, str(tmp_path / "obs.npz"), str(tmp_path / "actions.npy"), script=LOAD_POLICY)
+    assert result.returncode == 0, result.stderr[-2000:]
+    np.testing.assert_allclose(np.load(tmp_path / "actions.npy"), expected, rtol=1e-5, atol=1e-6)
+
+
+@pytest.mark.parametrize("mode", ["mpc", "trajectory", "repeat"])
+def test_evaluation_command_writes_its_json(finished_run, mode):
+    result = subprocess.run([sys.executable, "-m", "ppn_jax.evaluate", finished_run, "--episodes", "3", "--mode",
+                             mode, "--deterministic"], capture_output=True, text=True, cwd=ROOT, timeout=600)
+    assert result.returncode == 0, result.stderr[-2000:]
+    with open(os.path.join(finished_run, f"eval_{mode}_d2_deterministic.json")) as f:
+        report = json.load(f)
+    assert report["mode"] == mode and report["depth"] == 2 and report["episodes"] == 3
+    assert len(report["returns_by_seed"]["0"]) == 3 and report["iteration"] == 40
+    assert report["mean_return"] > 50  # the trained toy policy balances in every mode
+    assert set(report) >= {"mean_return_by_seed", "std_return", "lengths_by_seed", "deterministic"}
