@@ -123,8 +123,10 @@ def damage_garbage(run):
 
 def damage_other_task(run):
     path = os.path.join(run, "config.yaml")
-    text = open(path).read().replace("task: toy_balance", "task: inverted_pendulum")
-    open(path, "w").write(text)
+    with open(path) as f:
+        text = f.read().replace("task: toy_balance", "task: inverted_pendulum")
+    with open(path, "w") as f:
+        f.write(text)
 
 
 def damage_config(run):
