@@ -2,7 +2,8 @@
 
 The MJX simulator is latency-bound at the paper's 64 envs, so independent runs side by side on one GPU cost little
 more wall time than one. Usage:
-    python bench/learning_runs.py --out OUT --total_steps 1000000 --seeds 5 configs/hopper_ppo2.yaml ...
+    python bench/learning_runs.py --out OUT --total_steps 1000000 --seeds 5 --configs configs/hopper_ppo2.yaml ...
+Options it does not know (--FIELD VALUE) go to every run.
 """
 
 import argparse
@@ -17,7 +18,7 @@ ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("configs", nargs="+")
+    parser.add_argument("--configs", nargs="+", required=True, help="config files, one run each")
     parser.add_argument("--out", required=True, help="folder for the run directories and logs")
     parser.add_argument("--total_steps", default=None)
     parser.add_argument("--seeds", default="5")

@@ -39,6 +39,46 @@ def describe(config: Config, obs_size: int, action_size: int, iteration: int) ->
             "seeds": config.seeds, "iteration": iteration}
 
 
+_SEP = "__"
+
+
+def _name(path) -> str:
+    parts = []
+    for key in path:
+        for attr in ("name", "key", "idx"):
+            if hasattr(key, attr):
+                parts.append(str(getattr(key, attr)))
+                break
+    return _SEP.join(parts)
+
+
+def flatten(state) -> dict[str, Any]:
+    """{path name: array} without zero-size arrays (orbax cannot save them; MJX data has several)."""
+    leaves = jax.tree_util.tree_flatten_with_path(state)[0]
+    return {_name(path): leaf for path, leaf in leaves if leaf.size}
+
+
+def unflatten(flat: dict[str, Any], abstract_state):
+    """The inverse of `flatten`, onto the structure of `abstract_state`; zero-size leaves come back as zeros."""
+    import jax.numpy as jnp
+
+    paths, treedef = jax.tree_util.tree_flatten_with_path(abstract_state)
+    leaves = [flat[_name(path)] if leaf.size else jnp.zeros(leaf.shape, leaf.dtype) for path, leaf in paths]
+    return jax.tree_util.tree_unflatten(treedef, leaves)
+
+
+def nest(flat: dict[str, Any]) -> dict[str, Any]:
+    """A flattened state as nested dicts keyed by field names (for reading a checkpoint without its structure)."""
+    out: dict[str, Any] = {}
+    for name, value in flat.items():
+        *parents, leaf = name.split(_SEP)
+        node = out
+        for part in parents:
+            node = node.setdefault(part, {})
+        node[leaf] = value
+    return out
+
+
 class Saver:
     """Saves every few iterations, keeping the last `keep` checkpoints."""
 
@@ -48,13 +88,18 @@ class Saver:
     def save(self, iteration: int, state, meta: dict[str, Any]) -> None:
         self._manager.save(
             iteration,
-            args=ocp.args.Composite(state=ocp.args.StandardSave(state), meta=ocp.args.JsonSave(meta)),
+            args=ocp.args.Composite(state=ocp.args.StandardSave(flatten(state)), meta=ocp.args.JsonSave(meta)),
             force=True,
         )
         self._manager.wait_until_finished()
 
     def close(self) -> None:
         self._manager.close()
+
+
+def size_bytes(run_dir: str, iteration: int) -> int:
+    folder = os.path.join(checkpoint_dir(run_dir), str(iteration))
+    return sum(os.path.getsize(os.path.join(d, f)) for d, _, files in os.walk(folder) for f in files)
 
 
 def saved_iterations(run_dir: str) -> list[int]:
@@ -104,9 +149,10 @@ def restore_state(run_dir: str, iteration: int, abstract_state):
     """The state of a checkpoint, in the structure of `abstract_state` (from jax.eval_shape). Reads only."""
     manager = _manager(run_dir, None, read_only=True)
     try:
-        state = manager.restore(
-            iteration, args=ocp.args.Composite(state=ocp.args.StandardRestore(abstract_state))
+        flat = manager.restore(
+            iteration, args=ocp.args.Composite(state=ocp.args.StandardRestore(flatten(abstract_state)))
         ).state
+        state = unflatten(flat, abstract_state)
     except Exception as e:
         detail = str(e).splitlines()[0][:160] if str(e) else ""
         raise CheckpointError(

@@ -44,7 +44,9 @@ def load_agents(run_dir: str, iteration: int | None = None) -> Agents:
         item_names=("state", "meta"),
     )
     try:
-        raw = manager.restore(iteration, args=ocp.args.Composite(state=ocp.args.StandardRestore())).state
+        raw = checkpoint.nest(
+            manager.restore(iteration, args=ocp.args.Composite(state=ocp.args.StandardRestore())).state
+        )
     except Exception as e:
         raise checkpoint.CheckpointError(
             f"checkpoint {iteration} in {checkpoint.checkpoint_dir(run_dir)} cannot be read ({type(e).__name__}); "

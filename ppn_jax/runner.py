@@ -134,7 +134,10 @@ def train_run(config: Config, resume_dir: str | None = None) -> dict:
                 last = iteration == config.num_iterations
                 due = config.checkpoint_every and iteration % config.checkpoint_every == 0
                 if last or due or stop.signal_name:
+                    saved = time.time()
                     saver.save(iteration, state, checkpoint.describe(config, obs_size, action_size, iteration))
+                    print(f"checkpoint {iteration} saved in {time.time() - saved:.2f}s "
+                          f"({checkpoint.size_bytes(run_dir, iteration) / 2**20:.1f} MiB)", file=sys.stderr)
                 steps = chunk_rows[-1]["env_steps"]
                 recent = list(runlog.final_returns(rows, last=3).values())
                 progress.update(steps, (steps - done_iterations * config.batch_size) * config.seeds / elapsed,

@@ -32,7 +32,7 @@ def raw_state(run_dir, iteration):
     manager = ocp.CheckpointManager(checkpoint.checkpoint_dir(run_dir),
                                     options=ocp.CheckpointManagerOptions(read_only=True), item_names=("state", "meta"))
     try:
-        return manager.restore(iteration, args=ocp.args.Composite(state=ocp.args.StandardRestore())).state
+        return manager.restore(iteration, args=ocp.args.Composite(state=ocp.args.StandardRestore())).state  # flat
     finally:
         manager.close()
 
@@ -246,3 +246,22 @@ def test_evaluation_command_writes_its_json(finished_run, mode):
     assert len(report["returns_by_seed"]["0"]) == 3 and report["iteration"] == 40
     assert report["mean_return"] > 50  # the trained toy policy balances in every mode
     assert set(report) >= {"mean_return_by_seed", "std_return", "lengths_by_seed", "deterministic"}
+
+
+def test_round_trip_of_an_mjx_training_state_with_empty_arrays(tmp_path):
+    """MJX data holds zero-size arrays, which orbax cannot save; they must come back all the same."""
+    from ppn_jax import Config
+    from ppn_jax.trainer import make_train
+
+    config = Config(task="hopper", num_envs=2, unroll_length=8, num_minibatches=2, seeds=2)
+    trainer = make_train(config)
+    keys = jax.vmap(jax.random.PRNGKey)(np.arange(2))
+    state = jax.jit(jax.vmap(trainer.init))(keys)
+    assert any(leaf.size == 0 for leaf in jax.tree.leaves(state))
+    saver = checkpoint.Saver(str(tmp_path), keep=1)
+    saver.save(7, state, checkpoint.describe(config, 11, 3, 7))
+    saver.close()
+    restored = checkpoint.restore_state(str(tmp_path), 7, jax.eval_shape(jax.vmap(trainer.init), keys))
+    assert jax.tree.structure(restored) == jax.tree.structure(state)
+    for a, b in zip(jax.tree.leaves(state), jax.tree.leaves(restored), strict=True):
+        np.testing.assert_array_equal(np.asarray(a), np.asarray(b))
