@@ -24,6 +24,7 @@ def main() -> int:
     parser.add_argument("--seeds", default="5")
     parser.add_argument("--eval_episodes", default="10")
     args, extra = parser.parse_known_args()
+    os.makedirs(args.out, exist_ok=True)
     env = dict(os.environ, XLA_PYTHON_CLIENT_PREALLOCATE="false", PYTHONUNBUFFERED="1")
     procs = []
     start = time.time()
