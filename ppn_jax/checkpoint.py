@@ -23,6 +23,13 @@ class CheckpointError(RuntimeError):
     """A checkpoint that cannot be used; the message is one sentence for the user."""
 
 
+def quiet_logs() -> None:
+    """Silence orbax's informational absl warnings (read-only managers, save intervals) for the commands."""
+    from absl import logging as absl_logging
+
+    absl_logging.set_verbosity(absl_logging.ERROR)
+
+
 def checkpoint_dir(run_dir: str) -> str:
     return os.path.abspath(os.path.join(run_dir, CHECKPOINT_DIR))
 

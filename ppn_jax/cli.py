@@ -56,8 +56,10 @@ def main(argv: list[str] | None = None) -> int:
     except ConfigError as e:
         print(f"error: {e}", file=sys.stderr)
         return 2
-    from ppn_jax.checkpoint import CheckpointError
+    from ppn_jax.checkpoint import CheckpointError, quiet_logs
     from ppn_jax.runner import NonFiniteError, RunInterrupted, train_run
+
+    quiet_logs()
 
     try:
         summary = train_run(config, resume_dir)

@@ -161,9 +161,11 @@ def main(argv: list[str] | None = None) -> int:
 
     import numpy as np
 
-    from ppn_jax.checkpoint import CheckpointError
+    from ppn_jax.checkpoint import CheckpointError, quiet_logs
     from ppn_jax.config import ConfigError
     from ppn_jax.policy import load_agents
+
+    quiet_logs()
 
     parser = argparse.ArgumentParser(prog="python -m ppn_jax.evaluate", description="Evaluate a run's checkpoint.")
     parser.add_argument("run_dir")
