@@ -11,14 +11,20 @@ executes plans in the MJX task. All pure and jit-able.
 
 from __future__ import annotations
 
-from collections.abc import Callable
+import os
+
+# MuJoCo picks its GL backend when first imported; headless machines need EGL (a GPU's, or Mesa's on a CPU).
+os.environ.setdefault("MUJOCO_GL", "egl")
+
+from collections.abc import Callable  # noqa: E402
 from typing import NamedTuple
 
-import jax
-import jax.numpy as jnp
+import jax  # noqa: E402
+import jax.numpy as jnp  # noqa: E402
+import numpy as np  # noqa: E402
 
-from ppn_jax import core, distribution, envs, normalize
-from ppn_jax.networks import Network
+from ppn_jax import core, distribution, envs, normalize  # noqa: E402
+from ppn_jax.networks import Network  # noqa: E402
 
 MODES = ("mpc", "trajectory", "repeat")
 
@@ -152,14 +158,40 @@ def render_html(env, states, length: int) -> str:
     return html.render(env.sys, frames)
 
 
+def render_mp4(env, states, length: int, path: str, width: int = 480, height: int = 360) -> None:
+    """An MP4 of the first `length` stacked states through MuJoCo's renderer (needs GL and imageio-ffmpeg).
+
+    The camera tracks the first body, so a running agent stays in view.
+    """
+    import imageio.v2 as imageio
+    import mujoco
+
+    model = env.sys.mj_model
+    data = mujoco.MjData(model)
+    camera = mujoco.MjvCamera()
+    mujoco.mjv_defaultFreeCamera(model, camera)
+    camera.type = mujoco.mjtCamera.mjCAMERA_TRACKING
+    camera.trackbodyid = 1
+    camera.distance, camera.elevation = 4.0, -15.0
+    renderer = mujoco.Renderer(model, height, width)
+    frames = []
+    try:
+        q, qd = np.asarray(states.q), np.asarray(states.qd)
+        for t in range(length):
+            data.qpos[:], data.qvel[:] = q[t], qd[t]
+            mujoco.mj_forward(model, data)
+            renderer.update_scene(data, camera)
+            frames.append(renderer.render())
+    finally:
+        renderer.close()
+    imageio.mimwrite(path, frames, fps=max(1, round(1.0 / float(env.dt))), macro_block_size=8)
+
+
 def main(argv: list[str] | None = None) -> int:
     """`python -m ppn_jax.evaluate RUN_DIR [--episodes N] [--mode M] [--depth d] [--deterministic] [--render]`."""
     import argparse
     import json
-    import os
     import sys
-
-    import numpy as np
 
     from ppn_jax.checkpoint import CheckpointError, quiet_logs
     from ppn_jax.config import ConfigError
@@ -224,10 +256,18 @@ def main(argv: list[str] | None = None) -> int:
             pick = lambda tree, k=k: jax.tree.map(lambda x: x[k], tree)  # noqa: E731
             states, length = render(pick(agents.params), pick(stats) if stats is not None else None,
                                     agents.log_std[k], agents.obs_clip[k], jax.random.PRNGKey(seed))
+            states = jax.device_get(states)
             path = os.path.join(args.run_dir, f"episode_seed{seed}.html")
             with open(path, "w") as f:
-                f.write(render_html(env, jax.device_get(states), int(length)))
+                f.write(render_html(env, states, int(length)))
             print(f"wrote {path} ({int(length)} steps)", file=sys.stderr)
+            try:
+                render_mp4(env, states, int(length), path[: -len(".html")] + ".mp4")
+                print(f"wrote {path[: -len('.html')]}.mp4", file=sys.stderr)
+            except Exception as e:  # no GL backend or no encoder: the HTML replay still stands
+                print(f"no MP4 ({type(e).__name__}: {str(e).splitlines()[0] if str(e) else ''}); needs MuJoCo's "
+                      "renderer with a GL backend (MUJOCO_GL=egl) and imageio-ffmpeg (pip install "
+                      "'ppn_jax[render]').", file=sys.stderr)
     print(json.dumps({k: report[k] for k in ("mode", "depth", "mean_return", "std_return")}))
     return 0
 

@@ -30,3 +30,25 @@ def test_train_command_writes_the_run_directory(tmp_path):
     summary = json.loads((run / "summary.json").read_text())
     assert set(summary["final_return_by_seed"]) == {"5", "6"} and summary["env_steps"] == 4096
     assert any(name.startswith("events") for name in os.listdir(run / "tensorboard"))
+
+
+def test_evaluate_with_render_writes_html_and_mp4(tmp_path):
+    """A short hopper run, then the evaluation command with --render (MuJoCo renders through EGL)."""
+    train = subprocess.run(
+        [sys.executable, os.path.join(ROOT, "train.py"), "--config", os.path.join(ROOT, "configs/hopper_ppo2.yaml"),
+         "--total_steps", "1024", "--iterations_per_chunk", "1", "--num_envs", "16", "--num_minibatches", "4",
+         "--run_dir", str(tmp_path), "--run_name", "run", "--progress", "false"],
+        capture_output=True, text=True, timeout=900, cwd=ROOT,
+    )
+    assert train.returncode == 0, train.stderr[-3000:]
+    run = tmp_path / "run"
+    result = subprocess.run([sys.executable, "-m", "ppn_jax.evaluate", str(run), "--episodes", "2", "--render"],
+                            capture_output=True, text=True, timeout=900, cwd=ROOT)
+    assert result.returncode == 0, result.stderr[-3000:]
+    report = json.loads((run / "eval_mpc_d1.json").read_text())
+    assert report["task"] == "hopper" and len(report["returns_by_seed"]["0"]) == 2
+    html = (run / "episode_seed0.html").read_text()
+    assert "<html" in html.lower() and len(html) > 10_000
+    mp4 = run / "episode_seed0.mp4"
+    assert mp4.exists(), result.stderr[-2000:]
+    assert mp4.read_bytes()[4:8] == b"ftyp"  # an MP4 container
