@@ -1,0 +1,182 @@
+"""Throughput of the raw MJX simulator, our PPO2, our PPN at several depths, and brax's PPO, in one process.
+
+Each variant compiles first (timed apart), runs one warm-up call, then is timed over `--calls` calls; env steps per
+second count every agent's steps (seeds x envs). Ratios are against the raw simulator and against brax's PPO of the
+same run. Settings:
+  paper:      64 envs x 32 steps (2048 samples per iteration), 15 seeds vmapped in one program;
+  throughput: 4096 envs x 32 steps, one seed.
+Usage (GPU):  python bench/throughput.py --task ant --setting throughput
+Smoke (CPU):  python bench/throughput.py --task inverted_pendulum --setting paper --num_envs 8 --seeds 2 --calls 1 \
+                  --iterations 1 --depths 1 2 --out /tmp/bench
+Writes <out>/<card>-<task>-<setting>.json and prints a table last.
+"""
+
+from __future__ import annotations
+
+import argparse
+import functools
+import json
+import os
+import sys
+import time
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+sys.path.insert(0, ROOT)
+
+from ppn_jax import Config, envs, make_train  # noqa: E402
+
+SETTINGS = {"paper": dict(num_envs=64, seeds=15), "throughput": dict(num_envs=4096, seeds=1)}
+
+
+def card_name() -> str:
+    kind = jax.devices()[0].device_kind.lower()
+    for name in ("h200", "h100", "a100", "l4", "t4"):
+        if name in kind:
+            return name
+    return jax.devices()[0].platform
+
+
+def peak_memory() -> int | None:
+    stats = jax.devices()[0].memory_stats() or {}
+    return stats.get("peak_bytes_in_use")
+
+
+def timed(fn, arg, calls: int):
+    """(compile seconds, steady seconds per call): compile, one warm-up call, then `calls` timed calls."""
+    start = time.time()
+    compiled = jax.jit(fn).lower(arg).compile()
+    compile_s = time.time() - start
+    out = compiled(arg)
+    jax.block_until_ready(out)
+    start = time.time()
+    for _ in range(calls):
+        out = compiled(arg)
+    jax.block_until_ready(out)
+    return compile_s, (time.time() - start) / calls
+
+
+def raw_simulator(task: str, total_envs: int, steps: int, calls: int):
+    env = envs.make_env(task)
+    state = envs.reset(env, jax.random.PRNGKey(0), total_envs)
+
+    def rollout(state):
+        def one_step(carry, key):
+            state, _ = carry
+            action = jax.random.uniform(key, (total_envs, env.action_size), minval=-1.0, maxval=1.0)
+            return (jax.vmap(env.step)(state, action), None), None
+
+        (state, _), _ = jax.lax.scan(one_step, (state, None), jax.random.split(jax.random.PRNGKey(1), steps))
+        return state.obs
+
+    compile_s, seconds = timed(rollout, state.inner, calls)
+    return compile_s, total_envs * steps / seconds
+
+
+def ours(config: Config, calls: int):
+    trainer = make_train(config)
+    keys = jax.vmap(jax.random.PRNGKey)(np.arange(config.seeds))
+    state = jax.jit(jax.vmap(trainer.init))(keys)
+    chunk = jax.vmap(trainer.train_chunk)
+    compile_s, seconds = timed(chunk, state, calls)  # all outputs returned, so XLA cannot drop the work
+    steps = config.iterations_per_chunk * config.batch_size * config.seeds
+    return compile_s, steps / seconds
+
+
+def brax_ppo(task: str, num_envs: int, unroll_length: int, num_minibatches: int, epochs: int, iterations: int):
+    """brax's PPO at our sizes (one seed): its own 'training/sps' of the last of four epochs (the first ones compile,
+    and brax compiles again once its env state loses weak types)."""
+    from brax import envs as brax_envs
+    from brax.training.agents.ppo import networks as ppo_networks
+    from brax.training.agents.ppo import train as ppo
+
+    # brax 0.14.2 calls jax.device_put_replicated, which jax removed; a stand-in for this script only.
+    if not hasattr(jax, "device_put_replicated"):
+        jax.device_put_replicated = lambda x, devices: jax.tree.map(
+            lambda a: jnp.stack([jnp.asarray(a)] * len(devices)), x)
+    env = envs.make_env(task) if task == "swimmer" else brax_envs.get_environment(task, backend="mjx")
+    samples = num_envs * unroll_length
+    metrics = []
+    start = time.time()
+    ppo.train(
+        environment=env, num_timesteps=5 * iterations * samples, num_envs=num_envs, episode_length=1000,
+        unroll_length=unroll_length, batch_size=samples // unroll_length // num_minibatches,
+        num_minibatches=num_minibatches, num_updates_per_batch=epochs, learning_rate=3e-4, entropy_cost=0.0,
+        discounting=0.99, gae_lambda=0.95, clipping_epsilon=0.2, max_grad_norm=0.5, normalize_observations=True,
+        network_factory=functools.partial(ppo_networks.make_ppo_networks, policy_hidden_layer_sizes=(128, 128),
+                                          value_hidden_layer_sizes=(128, 128)),
+        num_evals=5, num_eval_envs=8, run_evals=False, progress_fn=lambda step, m: metrics.append(dict(m)),
+    )
+    total_s = time.time() - start
+    sps = [float(m["training/sps"]) for m in metrics if "training/sps" in m]
+    print(f"brax ppo: training/sps per epoch {sps}", file=sys.stderr)
+    return total_s, (sps[-1] if sps else None)
+
+
+def main() -> int:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--task", default="ant")
+    parser.add_argument("--setting", choices=sorted(SETTINGS), default="throughput")
+    parser.add_argument("--num_envs", type=int, default=None, help="override the setting's envs per agent")
+    parser.add_argument("--seeds", type=int, default=None, help="override the setting's seeds")
+    parser.add_argument("--unroll_length", type=int, default=32)
+    parser.add_argument("--num_minibatches", type=int, default=32)
+    parser.add_argument("--epochs", type=int, default=10)
+    parser.add_argument("--iterations", type=int, default=5, help="iterations per timed call")
+    parser.add_argument("--calls", type=int, default=3, help="timed calls per variant")
+    parser.add_argument("--depths", type=int, nargs="+", default=[1, 2, 5, 10])
+    parser.add_argument("--no_brax", action="store_true", help="skip brax's PPO")
+    parser.add_argument("--out", default=os.path.join(ROOT, "bench", "results"))
+    args = parser.parse_args()
+    setting = dict(SETTINGS[args.setting])
+    num_envs = args.num_envs or setting["num_envs"]
+    seeds = args.seeds or setting["seeds"]
+    base = Config(task=args.task, num_envs=num_envs, unroll_length=args.unroll_length,
+                  num_minibatches=args.num_minibatches, num_epochs=args.epochs, iterations_per_chunk=args.iterations,
+                  total_steps=1_000_000, seeds=seeds, progress=False)
+
+    result = {"card": card_name(), "device_kind": jax.devices()[0].device_kind, "jax_version": jax.__version__,
+              "task": args.task, "setting": args.setting, "num_envs": num_envs, "unroll_length": args.unroll_length,
+              "num_minibatches": args.num_minibatches, "epochs": args.epochs, "seeds": seeds, "compile_s": {}}
+    compile_s, result["raw_env_sps"] = raw_simulator(args.task, num_envs * seeds, 100, args.calls)
+    result["compile_s"]["raw_env"] = compile_s
+    compile_s, result["ppo2_sps"] = ours(base.replace(algo="ppo2"), args.calls)
+    result["compile_s"]["ppo2"] = compile_s
+    result["ppn_sps"] = {}
+    for d in args.depths:
+        compile_s, result["ppn_sps"][str(d)] = ours(base.replace(algo="ppn", depth=d), args.calls)
+        result["compile_s"][f"ppn_d{d}"] = compile_s
+    result["brax_ppo_sps"] = None
+    if not args.no_brax:
+        total_s, result["brax_ppo_sps"] = brax_ppo(args.task, num_envs, args.unroll_length, args.num_minibatches,
+                                                   args.epochs, args.iterations)
+        result["compile_s"]["brax_ppo_total_run"] = total_s
+    result["peak_gpu_mem_bytes"] = peak_memory()
+
+    os.makedirs(args.out, exist_ok=True)
+    path = os.path.join(args.out, f"{result['card']}-{args.task}-{args.setting}.json")
+    with open(path, "w") as f:
+        json.dump(result, f, indent=2)
+
+    raw = result["raw_env_sps"]
+    brax = result["brax_ppo_sps"]
+    rows = [("raw simulator", raw, result["compile_s"]["raw_env"]), ("ppo2", result["ppo2_sps"],
+                                                                     result["compile_s"]["ppo2"])]
+    rows += [(f"ppn d={d}", sps, result["compile_s"][f"ppn_d{d}"]) for d, sps in result["ppn_sps"].items()]
+    print(f"\n{result['device_kind']}, jax {jax.__version__}, {args.task}, {args.setting}: {num_envs} envs x "
+          f"{args.unroll_length} steps, {seeds} seeds; wrote {path}")
+    print(f"{'variant':<16} {'SPS':>12} {'/ raw':>7} {'/ ppo2':>7} {'/ brax':>7} {'compile s':>10}")
+    for name, sps, comp in rows:
+        vs_brax = f"{sps / brax:7.2f}" if brax else "    n/a"
+        print(f"{name:<16} {sps:12.0f} {sps / raw:7.2f} {sps / result['ppo2_sps']:7.2f} {vs_brax} {comp:10.1f}")
+    if brax:
+        print(f"{'brax ppo (1 seed)':<16} {brax:12.0f} {brax / raw:7.2f} {brax / result['ppo2_sps']:7.2f} "
+              f"{1.0:7.2f} {'':>10}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

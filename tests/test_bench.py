@@ -1,0 +1,36 @@
+"""The benchmark scripts still run (tiny sizes on the toy task); their numbers are not checked here."""
+
+import json
+import os
+import subprocess
+import sys
+
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+
+
+def test_throughput_benchmark_runs_and_writes_its_json(tmp_path):
+    result = subprocess.run(
+        [sys.executable, os.path.join(ROOT, "bench/throughput.py"), "--task", "toy_balance", "--setting", "paper",
+         "--num_envs", "8", "--seeds", "2", "--calls", "1", "--iterations", "1", "--num_minibatches", "4",
+         "--epochs", "1", "--depths", "1", "2", "--no_brax", "--out", str(tmp_path)],
+        capture_output=True, text=True, timeout=600, cwd=ROOT,
+    )
+    assert result.returncode == 0, result.stderr[-3000:]
+    (path,) = tmp_path.glob("*-toy_balance-paper.json")
+    report = json.loads(path.read_text())
+    for field in ("card", "jax_version", "task", "setting", "num_envs", "unroll_length", "seeds", "raw_env_sps",
+                  "ppo2_sps", "ppn_sps", "brax_ppo_sps", "compile_s", "peak_gpu_mem_bytes"):
+        assert field in report
+    assert set(report["ppn_sps"]) == {"1", "2"} and report["ppo2_sps"] > 0
+    assert "ppn d=2" in result.stdout
+
+
+def test_learning_runs_prints_a_table(tmp_path):
+    result = subprocess.run(
+        [sys.executable, os.path.join(ROOT, "bench/learning_runs.py"), "--out", str(tmp_path), "--total_steps",
+         "1024", "--seeds", "2", "--eval_episodes", "2", "--configs",
+         os.path.join(ROOT, "configs/toy_balance_ppn_d2.yaml"), "--iterations_per_chunk", "2"],
+        capture_output=True, text=True, timeout=600, cwd=ROOT,
+    )
+    assert result.returncode == 0, result.stdout + result.stderr[-3000:]
+    assert "toy_balance_ppn_d2" in result.stdout and "FAILED" not in result.stdout
