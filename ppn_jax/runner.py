@@ -83,8 +83,12 @@ def _restore(trainer: Trainer, run_dir: str):
     return checkpoint.restore_state(run_dir, iteration, abstract), iteration
 
 
-def train_run(config: Config, resume_dir: str | None = None) -> dict:
-    """Train `config.seeds` agents (vmapped), chunk by chunk, into a new run directory or a resumed one."""
+def train_run(config: Config, resume_dir: str | None = None, deadline: float | None = None) -> dict:
+    """Train `config.seeds` agents (vmapped), chunk by chunk, into a new run directory or a resumed one.
+
+    deadline: a `time.time()` after which the run stops as if signalled (checkpoint, then RunInterrupted), so that a
+    sweep fits a time-limited machine.
+    """
     start = time.time()
     trainer = make_train(config)
     if resume_dir is not None:
@@ -133,6 +137,8 @@ def train_run(config: Config, resume_dir: str | None = None) -> dict:
                     )
                 last = iteration == config.num_iterations
                 due = config.checkpoint_every and iteration % config.checkpoint_every == 0
+                if deadline is not None and time.time() > deadline and not stop.signal_name:
+                    stop.signal_name = "the deadline"
                 if last or due or stop.signal_name:
                     saved = time.time()
                     saver.save(iteration, state, checkpoint.describe(config, obs_size, action_size, iteration))

@@ -1,0 +1,7 @@
+# Grounded vs ungrounded clipping, PPN d=2 on the eight tasks (the grounded runs are the baseline sweep's).
+name: clipping
+common: {total_steps: 1000000, seeds: 5, eval_episodes: 10, algo: ppn, depth: 2}
+tasks: [inverted_pendulum, inverted_double_pendulum, hopper, walker2d, swimmer, halfcheetah, humanoid, ant]
+variants:
+  - {clipping: grounded}
+  - {clipping: ungrounded}

@@ -1,0 +1,189 @@
+"""Tables, the paper's normal-fit CDF analysis and learning-curve plots from sweep results.
+
+`python -m ppn_jax.analysis RESULTS_DIR [--out docs]` reads every run result (`RESULTS_DIR/<experiment>/<run>.json`,
+written by `ppn_jax.sweep`) and writes:
+- `RESULTS_DIR/summary.csv`: task, algo, depth, clipping, seeds, steps, mean_return, std_return (over seeds, of each
+  seed's final training return: the mean raw return of its last 10 iterations in which episodes finished), and
+  eval_mean_return, eval_std_return (deterministic evaluation of the final policy, where the run made one);
+- `OUT/results_tables.md`: per experiment a table of mean +- std, and the CDF of a normal fitted to the seeds'
+  final returns, read at the paper's returns (ant: 2, 20, 200, 2000; walker2d: 4, 40, 400, 4000);
+- `OUT/figures/<experiment>.png`: learning curves, one panel per task, variants overlaid, mean and one-std band.
+Standard deviations are over seeds with ddof = 0 (the normal fit's maximum-likelihood scale).
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import glob
+import json
+import os
+import sys
+from typing import Any
+
+import numpy as np
+
+CDF_POINTS = {"ant": (2, 20, 200, 2000), "walker2d": (4, 40, 400, 4000)}
+COLUMNS = ("task", "algo", "depth", "clipping", "seeds", "steps", "mean_return", "std_return", "eval_mean_return",
+           "eval_std_return")
+
+
+def load_results(folder: str) -> list[dict[str, Any]]:
+    results = []
+    for path in sorted(glob.glob(os.path.join(folder, "*", "*.json"))):
+        with open(path) as f:
+            result = json.load(f)
+        result["experiment"] = os.path.basename(os.path.dirname(path))
+        result["run"] = os.path.splitext(os.path.basename(path))[0]
+        results.append(result)
+    return results
+
+
+def variant(result: dict[str, Any]) -> str:
+    if result["algo"] == "ppo2":
+        return "PPO2" + (" (baselines net)" if result.get("network") == "baselines" else "")
+    name = f"PPN d={result['depth']}"
+    return name + (f" {result['clipping']}" if result.get("clipping") not in (None, "grounded") else "")
+
+
+def stats(values) -> tuple[float | None, float | None]:
+    values = [v for v in (values or {}).values() if v is not None]
+    if not values:
+        return None, None
+    return float(np.mean(values)), float(np.std(values))
+
+
+def normal_cdf(values, points) -> list[float]:
+    """P(return <= x) under a normal fitted (maximum likelihood) to the values."""
+    from scipy import stats as sps
+
+    mean, std = float(np.mean(values)), float(np.std(values))
+    return [float(sps.norm.cdf(x, loc=mean, scale=max(std, 1e-12))) for x in points]
+
+
+def summary_rows(results: list[dict[str, Any]]) -> list[dict[str, Any]]:
+    rows = []
+    for r in results:
+        mean, std = stats(r["final_return_by_seed"])
+        eval_mean, eval_std = stats(r.get("eval_return_by_seed"))
+        rows.append({"task": r["task"], "algo": r["algo"], "depth": r["depth"], "clipping": r["clipping"],
+                     "seeds": r["seeds"], "steps": r["steps"], "mean_return": mean, "std_return": std,
+                     "eval_mean_return": eval_mean, "eval_std_return": eval_std, "experiment": r["experiment"],
+                     "variant": variant(r)})
+    return rows
+
+
+def write_summary_csv(rows: list[dict[str, Any]], path: str) -> None:
+    with open(path, "w", newline="") as f:
+        writer = csv.DictWriter(f, fieldnames=COLUMNS, extrasaction="ignore")
+        writer.writeheader()
+        writer.writerows(rows)
+
+
+def _pm(mean, std) -> str:
+    return "" if mean is None else f"{mean:.1f} +- {std:.1f}"
+
+
+def _cell(row: dict[str, Any]) -> str:
+    text = _pm(row["mean_return"], row["std_return"])
+    if row["eval_mean_return"] is not None:
+        text += f" (eval {_pm(row['eval_mean_return'], row['eval_std_return'])})"
+    return text + f" [{row['seeds']} seeds]"
+
+
+def tables_markdown(results: list[dict[str, Any]]) -> str:
+    rows = summary_rows(results)
+    out = []
+    for experiment in sorted({r["experiment"] for r in rows}):
+        chosen = [r for r in rows if r["experiment"] == experiment]
+        variants = sorted({r["variant"] for r in chosen})
+        out += [f"## {experiment}", "", "Final training return (mean +- std over seeds; eval: deterministic).", "",
+                "| task | " + " | ".join(variants) + " |", "| --- |" + " --- |" * len(variants)]
+        for task in sorted({r["task"] for r in chosen}):
+            cells = []
+            for v in variants:
+                match = [r for r in chosen if r["task"] == task and r["variant"] == v]
+                cells.append("; ".join(_cell(r) for r in match))
+            out.append(f"| {task} | " + " | ".join(cells) + " |")
+        out.append("")
+        for task, points in CDF_POINTS.items():
+            cdf_runs = [r for r in results if r["experiment"] == experiment and r["task"] == task]
+            if not cdf_runs:
+                continue
+            out += [f"{task}: a normal fitted to the seeds' final returns, P(return <= x).", "",
+                    "| variant | " + " | ".join(f"x = {x}" for x in points) + " |", "| --- |" + " --- |" * len(points)]
+            for r in sorted(cdf_runs, key=variant):
+                values = [v for v in r["final_return_by_seed"].values() if v is not None]
+                out.append(f"| {variant(r)} | " + " | ".join(f"{p:.3f}" for p in normal_cdf(values, points)) + " |")
+            out.append("")
+    return "\n".join(out)
+
+
+def mean_curve(result: dict[str, Any], grid: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Mean and std over seeds of the learning curves, interpolated onto `grid` (env steps)."""
+    curves = [np.interp(grid, c["env_steps"], c["episode_return"]) for c in result["curves"].values() if c["env_steps"]]
+    stacked = np.stack(curves)
+    return stacked.mean(axis=0), stacked.std(axis=0)
+
+
+def plot_experiment(results: list[dict[str, Any]], path: str) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    tasks = sorted({r["task"] for r in results})
+    cols = min(4, len(tasks))
+    rows = -(-len(tasks) // cols)
+    fig, axes = plt.subplots(rows, cols, figsize=(4 * cols, 3 * rows), squeeze=False)
+    for ax, task in zip(axes.flat, tasks, strict=False):
+        for r in sorted((r for r in results if r["task"] == task and r["curves"]), key=variant):
+            grid = np.linspace(0, r["steps"], 100)
+            mean, std = mean_curve(r, grid)
+            ax.plot(grid, mean, label=variant(r))
+            ax.fill_between(grid, mean - std, mean + std, alpha=0.2)
+        ax.set_title(task)
+        ax.set_xlabel("env steps")
+        ax.set_ylabel("return")
+        ax.legend(fontsize=7)
+    for ax in list(axes.flat)[len(tasks):]:
+        ax.axis("off")
+    fig.tight_layout()
+    fig.savefig(path, dpi=100)
+    plt.close(fig)
+
+
+def analyse(results_dir: str, out_dir: str) -> dict[str, str]:
+    results = load_results(results_dir)
+    if not results:
+        raise FileNotFoundError(f"no run results under {results_dir}/<experiment>/<run>.json")
+    written = {"summary": os.path.join(results_dir, "summary.csv"),
+               "tables": os.path.join(out_dir, "results_tables.md")}
+    write_summary_csv(summary_rows(results), written["summary"])
+    os.makedirs(os.path.join(out_dir, "figures"), exist_ok=True)
+    with open(written["tables"], "w") as f:
+        f.write("# Result tables\n\nWritten by `python -m ppn_jax.analysis`.\n\n" + tables_markdown(results))
+    for experiment in sorted({r["experiment"] for r in results}):
+        path = os.path.join(out_dir, "figures", f"{experiment}.png")
+        plot_experiment([r for r in results if r["experiment"] == experiment], path)
+        written[experiment] = path
+    return written
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(prog="python -m ppn_jax.analysis", description=__doc__.splitlines()[0])
+    parser.add_argument("results_dir")
+    parser.add_argument("--out", default="docs")
+    args = parser.parse_args(argv)
+    try:
+        written = analyse(args.results_dir, args.out)
+    except FileNotFoundError as e:
+        print(f"error: {e}", file=sys.stderr)
+        return 2
+    for name, path in written.items():
+        print(f"{name}: {path}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

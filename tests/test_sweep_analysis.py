@@ -1,0 +1,105 @@
+"""The sweep runner skips finished runs and resumes unfinished ones; the analysis computes the right numbers."""
+
+import csv
+import json
+import os
+
+import numpy as np
+import pytest
+import yaml
+from scipy import stats
+
+from ppn_jax import analysis, checkpoint, sweep
+
+
+def write_spec(tmp_path):
+    spec = {
+        "name": "tiny", "results": str(tmp_path / "results"), "runs_dir": str(tmp_path / "runs"),
+        "common": {"total_steps": 16 * 32 * 8, "seeds": 2, "num_envs": 16, "num_minibatches": 4,
+                   "episode_length": 100, "iterations_per_chunk": 2, "checkpoint_every": 2},
+        "tasks": ["toy_balance"], "variants": [{"algo": "ppo2"}, {"algo": "ppn", "depth": 2}],
+    }
+    path = tmp_path / "spec.yaml"
+    path.write_text(yaml.safe_dump(spec))
+    return str(path)
+
+
+def test_sweep_stops_in_time_resumes_and_skips_finished_runs(tmp_path):
+    spec, configs = sweep.load_spec(write_spec(tmp_path))
+    assert [c.run_name for c in configs] == ["toy_balance_ppo2", "toy_balance_ppn_d2"]
+    status = sweep.run_sweep(spec, configs, minutes=0.001)  # the deadline passes while the first run compiles
+    assert status == {"toy_balance_ppo2": "stopped", "toy_balance_ppn_d2": "not started"}
+    first_run = os.path.join(configs[0].run_dir, configs[0].run_name)
+    assert checkpoint.saved_iterations(first_run) == [2]
+
+    status = sweep.run_sweep(spec, configs)
+    assert status == {"toy_balance_ppo2": "finished", "toy_balance_ppn_d2": "finished"}
+    assert checkpoint.saved_iterations(first_run)[-1] == 8
+    with open(sweep.result_path(spec, configs[0])) as f:
+        result = json.load(f)
+    assert result["algo"] == "ppo2" and set(result["final_return_by_seed"]) == {"0", "1"}
+    assert len(result["curves"]["0"]["env_steps"]) > 0
+
+    assert sweep.run_sweep(spec, configs) == {"toy_balance_ppo2": "skipped", "toy_balance_ppn_d2": "skipped"}
+
+
+def test_sweep_spec_errors(tmp_path):
+    path = tmp_path / "bad.yaml"
+    path.write_text("name: x\nvariant: []\n")
+    with pytest.raises(sweep.ConfigError, match="unknown sweep spec key 'variant'"):
+        sweep.load_spec(str(path))
+    path.write_text("runs: [{task: ant, algo: ppn, depth: 0}]\n")
+    with pytest.raises(sweep.ConfigError, match="depth=0 is not accepted"):
+        sweep.load_spec(str(path))
+
+
+def synthetic(folder, experiment, task, algo, depth, finals, evals=None):
+    rng = np.random.default_rng(len(finals))
+    curves = {str(k): {"env_steps": [1000, 2000, 3000], "episode_return": list(rng.normal(v / 2, 1, 3))}
+              for k, v in enumerate(finals)}
+    result = {"task": task, "algo": algo, "depth": depth, "clipping": None if algo == "ppo2" else "grounded",
+              "network": "ppn", "seeds": len(finals), "steps": 3000,
+              "final_return_by_seed": {str(k): v for k, v in enumerate(finals)},
+              "eval_return_by_seed": None if evals is None else {str(k): v for k, v in enumerate(evals)},
+              "curves": curves}
+    os.makedirs(folder / experiment, exist_ok=True)
+    name = f"{task}_{algo}" + (f"_d{depth}" if depth else "")
+    (folder / experiment / f"{name}.json").write_text(json.dumps(result))
+
+
+def test_analysis_means_stds_cdf_and_plots(tmp_path):
+    results = tmp_path / "results"
+    ant_ppn = [1500.0, 1700.0, 900.0, 2100.0]
+    synthetic(results, "baseline", "ant", "ppn", 2, ant_ppn, evals=[1.0, 2.0, 3.0, 4.0])
+    synthetic(results, "baseline", "ant", "ppo2", None, [800.0, 1200.0, 1000.0])
+    synthetic(results, "baseline", "walker2d", "ppo2", None, [3000.0, 2500.0])
+    synthetic(results, "depth", "walker2d", "ppn", 5, [100.0, 300.0])
+    written = analysis.analyse(str(results), str(tmp_path / "docs"))
+
+    with open(written["summary"]) as f:
+        rows = list(csv.DictReader(f))
+    assert list(rows[0])[:8] == ["task", "algo", "depth", "clipping", "seeds", "steps", "mean_return", "std_return"]
+    ant = next(r for r in rows if r["task"] == "ant" and r["algo"] == "ppn")
+    assert float(ant["mean_return"]) == pytest.approx(np.mean(ant_ppn))
+    assert float(ant["std_return"]) == pytest.approx(np.std(ant_ppn))
+    assert float(ant["eval_mean_return"]) == pytest.approx(2.5)
+
+    got = analysis.normal_cdf(ant_ppn, analysis.CDF_POINTS["ant"])
+    mean, std = stats.norm.fit(ant_ppn)  # maximum likelihood, the same fit
+    np.testing.assert_allclose(got, stats.norm.cdf([2, 20, 200, 2000], mean, std), rtol=1e-9)
+    with open(written["tables"]) as f:
+        tables = f.read()
+    assert "## baseline" in tables and "## depth" in tables
+    assert f"| PPN d=2 | {got[0]:.3f} | {got[1]:.3f} | {got[2]:.3f} | {got[3]:.3f} |" in tables
+    assert f"{np.mean(ant_ppn):.1f} +- {np.std(ant_ppn):.1f}" in tables
+
+    for experiment in ("baseline", "depth"):
+        with open(written[experiment], "rb") as f:
+            png = f.read()
+        assert png[:8] == b"\x89PNG\r\n\x1a\n" and len(png) > 5000
+
+
+def test_shipped_sweep_specs_load():
+    folder = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), "configs", "sweeps")
+    counts = {name: len(sweep.load_spec(os.path.join(folder, name))[1]) for name in sorted(os.listdir(folder))}
+    assert counts == {"baseline.yaml": 24, "clipping.yaml": 16, "depth.yaml": 8, "heads.yaml": 4}
