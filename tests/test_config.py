@@ -92,8 +92,8 @@ def test_help_lists_every_field():
         assert f"--{name}" in result.stdout
 
 
-def test_readme_documents_every_field_with_its_default():
-    with open(os.path.join(ROOT, "README.md")) as f:
+def test_guide_documents_every_field_with_its_default():
+    with open(os.path.join(ROOT, "docs", "guide.md")) as f:
         readme = f.read()
     defaults = cfg.Config()
     for name in cfg.FIELDS:

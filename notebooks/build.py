@@ -1,0 +1,160 @@
+"""Writes the notebooks from the cell sources below (`python notebooks/build.py`), so they stay reviewable as code."""
+
+import os
+
+import nbformat
+from nbformat.v4 import new_code_cell, new_markdown_cell, new_notebook
+
+HERE = os.path.dirname(os.path.abspath(__file__))
+
+INSTALL = '''# Install: from a checkout (this folder's parent), or on Colab from the repository named in PPN_JAX_REPO.
+import importlib.util, os, subprocess, sys
+if importlib.util.find_spec("ppn_jax") is None:
+    if os.path.exists("../pyproject.toml"):
+        root = ".."
+    else:
+        repo = os.environ.get("PPN_JAX_REPO")
+        if not repo:
+            raise RuntimeError("set PPN_JAX_REPO to the git URL of ppn_jax, or run this notebook from a checkout")
+        subprocess.run(["git", "clone", "-q", repo, "ppn_jax_repo"], check=True)
+        root = "ppn_jax_repo"
+    subprocess.run([sys.executable, "-m", "pip", "install", "-q", "-e", root + "[analysis,render]"], check=True)
+    sys.path.insert(0, os.path.abspath(root))'''
+
+SMOKE = '''# SMOKE=1 shrinks everything to seconds (the toy task); otherwise a few minutes on a Colab GPU.
+import os
+SMOKE = os.environ.get("SMOKE") == "1"
+import jax
+print("JAX", jax.__version__, "devices:", jax.devices())'''
+
+quickstart = [
+    new_markdown_cell("# ppn_jax quickstart\n\nTrain PPN and PPO2 with a few vmapped seeds, plot their learning "
+                      "curves, evaluate, render an episode, and save and reload a checkpoint."),
+    new_code_cell(INSTALL),
+    new_code_cell(SMOKE),
+    new_markdown_cell("## Train\n\nPPO2 is PPN with `alpha_r = 0, d_pi = 1, d_v = 0`: same network, same loop. "
+                      "`train_run` is what `python train.py` runs: it writes a run directory with metrics and "
+                      "checkpoints."),
+    new_code_cell('''import tempfile
+from ppn_jax import Config, train_run
+
+task = "toy_balance" if SMOKE else "inverted_pendulum"
+sizes = dict(num_envs=16, num_minibatches=4, episode_length=100, total_steps=16 * 32 * 20) if SMOKE else \\
+    dict(total_steps=300_000)
+runs_dir = tempfile.mkdtemp()
+summaries = {}
+for algo, extra in [("ppn", {"depth": 2}), ("ppo2", {})]:
+    config = Config(task=task, algo=algo, seeds=3, run_dir=runs_dir, run_name=algo, progress=False,
+                    iterations_per_chunk=10, checkpoint_every=0, eval_episodes=5, **sizes, **extra)
+    summaries[algo] = train_run(config)
+    print(algo, "final return per seed:", summaries[algo]["final_return_by_seed"])'''),
+    new_markdown_cell("## Learning curves"),
+    new_code_cell('''import matplotlib.pyplot as plt
+import numpy as np
+from ppn_jax import runlog
+
+fig, ax = plt.subplots(figsize=(6, 3.5))
+for algo, summary in summaries.items():
+    rows = runlog.read_metrics(os.path.join(summary["run_dir"], "metrics.jsonl"))
+    steps = sorted({r["env_steps"] for r in rows})
+    curve = np.array([[r["episode_return"] if r["episode_return"] is not None else np.nan
+                       for r in rows if r["env_steps"] == s] for s in steps])  # [iterations, seeds]
+    mean, std = np.nanmean(curve, axis=1), np.nanstd(curve, axis=1)
+    ax.plot(steps, mean, label=algo)
+    ax.fill_between(steps, mean - std, mean + std, alpha=0.2)
+ax.set_xlabel("env steps"); ax.set_ylabel("episode return"); ax.legend(); plt.show()'''),
+    new_markdown_cell("## Evaluate\n\nThe transition ablation's action selection: `mpc` (the policy every step), "
+                      "`trajectory` (plan d actions through the learned core module) and `repeat`."),
+    new_code_cell('''import functools
+import jax.numpy as jnp
+from ppn_jax import envs, load_agents, run_episodes
+
+agents = load_agents(summaries["ppn"]["run_dir"])
+env = envs.make_env(task)
+def mean_return(mode, params, stats, log_std, obs_clip, key):
+    return run_episodes(env, agents.network, params, stats, log_std, key, mode=mode, depth=2, num_episodes=4,
+                        episode_length=agents.config.episode_length, deterministic=True, obs_clip=obs_clip
+                        ).returns.mean()
+
+keys = jax.vmap(jax.random.PRNGKey)(jnp.arange(3))
+for mode in ("mpc", "trajectory", "repeat"):
+    per_seed = jax.vmap(functools.partial(mean_return, mode))(agents.params, agents.obs_stats, agents.log_std,
+                                                              agents.obs_clip, keys)
+    print(f"{mode:<10} return per seed: {np.round(np.asarray(per_seed), 1)}")'''),
+    new_markdown_cell("## Render an episode\n\nbrax's HTML viewer (needs an MJX task; the toy task has nothing to "
+                      "draw)."),
+    new_code_cell('''from IPython.display import HTML, display
+from ppn_jax.evaluate import episode_states, render_html
+
+if env.backend == "mjx":
+    pick = lambda tree: jax.tree.map(lambda x: x[0], tree)
+    states, length = jax.jit(lambda: episode_states(env, agents.network, pick(agents.params), pick(agents.obs_stats),
+                                                    agents.log_std[0], jax.random.PRNGKey(0),
+                                                    episode_length=agents.config.episode_length))()
+    display(HTML(render_html(env, jax.device_get(states), int(length))))
+else:
+    print("toy task: nothing to render")'''),
+    new_markdown_cell("## Save, reload, resume\n\nEvery run keeps orbax checkpoints of its whole training state. "
+                      "`load_policy` gives a jit-able policy with the observation normaliser folded in; "
+                      "`train_run(config, resume_dir)` continues a run exactly where it stopped."),
+    new_code_cell('''from ppn_jax import load_policy
+
+act = jax.jit(load_policy(summaries["ppn"]["run_dir"], seed=0))
+obs = envs.reset(env, jax.random.PRNGKey(1), 4).obs
+print("actions:", np.round(np.asarray(act(obs)), 3))
+
+config = agents.config.replace(total_steps=agents.config.total_steps + agents.config.batch_size * 10)
+longer = train_run(config, resume_dir=summaries["ppn"]["run_dir"])
+print("after resuming for 10 more iterations:", longer["final_return_by_seed"])'''),
+]
+
+seed_sweep = [
+    new_markdown_cell("# Seeds and a hyperparameter in one program\n\n`make_train(config)` gives pure functions; "
+                      "`jax.vmap` over keys trains many seeds at once, and over `HyperParams` (the config's traced "
+                      "fields) many settings, in one compiled program."),
+    new_code_cell(INSTALL),
+    new_code_cell(SMOKE),
+    new_code_cell('''import jax.numpy as jnp
+import numpy as np
+from ppn_jax import Config, hyperparams, make_train
+
+task = "toy_balance" if SMOKE else "inverted_pendulum"
+sizes = dict(num_envs=16, num_minibatches=4, episode_length=100, total_steps=16 * 32 * 10) if SMOKE else \\
+    dict(total_steps=200_000)
+config = Config(task=task, algo="ppn", depth=2, **sizes)
+trainer = make_train(config)
+
+learning_rates = np.array([3e-5, 1e-4, 3e-4, 1e-3], np.float32)
+seeds = 3
+hp = hyperparams(config)
+grid = jax.tree.map(lambda x: jnp.broadcast_to(x, (len(learning_rates) * seeds,)), hp)._replace(
+    learning_rate=jnp.repeat(learning_rates, seeds))
+keys = jax.vmap(jax.random.PRNGKey)(jnp.tile(jnp.arange(seeds), len(learning_rates)))
+state, metrics = jax.jit(jax.vmap(trainer.train))(keys, grid)   # 12 agents, one program
+print("metrics:", metrics.episode_return.shape, "(agents, iterations)")'''),
+    new_code_cell('''import matplotlib.pyplot as plt
+
+final = np.asarray(metrics.episode_return[:, -5:].mean(axis=1)).reshape(len(learning_rates), seeds)
+plt.figure(figsize=(5, 3.5))
+plt.errorbar(learning_rates, final.mean(axis=1), yerr=final.std(axis=1), marker="o", capsize=3)
+plt.xscale("log"); plt.xlabel("learning rate"); plt.ylabel("final return (mean +- std over seeds)")
+plt.show()
+for lr, row in zip(learning_rates, final, strict=True):
+    print(f"lr {lr:.0e}: {np.round(row, 1)}")'''),
+]
+
+
+NOTEBOOKS = {"quickstart.ipynb": quickstart, "seed_sweep.ipynb": seed_sweep}
+
+
+def write(folder: str = HERE) -> None:
+    for name, cells in NOTEBOOKS.items():
+        for i, cell in enumerate(cells):
+            cell["id"] = f"cell-{i}"  # stable ids, so a rebuild changes nothing
+        nb = new_notebook(cells=cells, metadata={"kernelspec": {"name": "python3", "display_name": "Python 3",
+                                                                "language": "python"}})
+        nbformat.write(nb, os.path.join(folder, name))
+
+
+if __name__ == "__main__":
+    write()

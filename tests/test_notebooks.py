@@ -1,0 +1,31 @@
+"""Both notebooks run top to bottom in smoke size (SMOKE=1), failing on any error."""
+
+import os
+
+import nbformat
+import pytest
+from nbclient import NotebookClient
+
+NOTEBOOKS = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), "notebooks")
+
+
+@pytest.mark.parametrize("name", ["quickstart.ipynb", "seed_sweep.ipynb"])
+def test_notebook_runs_in_smoke_size(name, monkeypatch):
+    monkeypatch.setenv("SMOKE", "1")
+    notebook = nbformat.read(os.path.join(NOTEBOOKS, name), as_version=4)
+    NotebookClient(notebook, timeout=600, kernel_name="python3",
+                   resources={"metadata": {"path": NOTEBOOKS}}).execute()
+    outputs = "".join(o.get("text", "") for cell in notebook.cells for o in cell.get("outputs", []))
+    assert "devices:" in outputs
+
+
+def test_notebooks_are_built_from_build_py(tmp_path):
+    import importlib.util
+
+    spec = importlib.util.spec_from_file_location("build", os.path.join(NOTEBOOKS, "build.py"))
+    build = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(build)
+    build.write(str(tmp_path))
+    for name in build.NOTEBOOKS:
+        with open(os.path.join(NOTEBOOKS, name)) as committed, open(tmp_path / name) as built:
+            assert committed.read() == built.read(), "run python notebooks/build.py and commit the notebooks"
