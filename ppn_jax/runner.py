@@ -87,34 +87,49 @@ def train_run(config: Config, resume_dir: str | None = None, deadline: float | N
     """Train `config.seeds` agents (vmapped), chunk by chunk, into a new run directory or a resumed one.
 
     deadline: a `time.time()` after which the run stops as if signalled (checkpoint, then RunInterrupted), so that a
-    sweep fits a time-limited machine.
+    sweep fits a time-limited machine. A signal during the set-up stops the run before its first chunk.
     """
-    start = time.time()
-    trainer = make_train(config)
-    if resume_dir is not None:
-        state, done_iterations = _restore(trainer, resume_dir)
-        run_dir = resume_dir
-        runlog.truncate_metrics(run_dir, done_iterations)
-        save_yaml(config, os.path.join(run_dir, "config.yaml"))
-        print(f"resuming {run_dir} at iteration {done_iterations}", file=sys.stderr)
-    else:
-        run_dir = runlog.make_run_dir(config)
-        state = jax.jit(jax.vmap(trainer.init))(_seed_keys(config))
-        done_iterations = 0
-    print(f"run directory {run_dir}; devices {jax.devices()}", file=sys.stderr)
-    chunk = jax.jit(jax.vmap(trainer.train_chunk), donate_argnums=0).lower(state).compile()
-    compile_s = time.time() - start
-    print(f"compiled in {compile_s:.1f}s; {config.num_iterations} iterations of {config.batch_size} steps "
-          f"x {config.seeds} seeds", file=sys.stderr)
+    with _StopOnSignal() as stop:
+        start = time.time()
+        trainer = make_train(config)
+        if resume_dir is not None:
+            state, done_iterations = _restore(trainer, resume_dir)
+            run_dir = resume_dir
+            runlog.truncate_metrics(run_dir, done_iterations)
+            save_yaml(config, os.path.join(run_dir, "config.yaml"))
+            print(f"resuming {run_dir} at iteration {done_iterations}", file=sys.stderr)
+        else:
+            run_dir = runlog.make_run_dir(config)
+            state = jax.jit(jax.vmap(trainer.init))(_seed_keys(config))
+            done_iterations = 0
+        print(f"run directory {run_dir}; devices {jax.devices()}", file=sys.stderr)
+        chunk = jax.jit(jax.vmap(trainer.train_chunk), donate_argnums=0).lower(state).compile()
+        compile_s = time.time() - start
+        print(f"compiled in {compile_s:.1f}s; {config.num_iterations} iterations of {config.batch_size} steps "
+              f"x {config.seeds} seeds", file=sys.stderr)
 
-    obs_size, action_size = trainer.env.observation_size, trainer.env.action_size
-    saver = checkpoint.Saver(run_dir, config.keep_checkpoints)
-    writer = runlog.MetricsWriter(run_dir, config.tensorboard)
-    progress = runlog.Progress(config.num_iterations * config.batch_size, config.progress)
-    rows = runlog.read_metrics(writer.path)
-    train_start = time.time()
-    try:
-        with _StopOnSignal() as stop:
+        saver = checkpoint.Saver(run_dir, config.keep_checkpoints)
+        sizes = (trainer.env.observation_size, trainer.env.action_size)
+
+        def save(iteration: int) -> None:
+            saved = time.time()
+            saver.save(iteration, state, checkpoint.describe(config, *sizes, iteration))
+            print(f"checkpoint {iteration} saved in {time.time() - saved:.2f}s "
+                  f"({checkpoint.size_bytes(run_dir, iteration) / 2**20:.1f} MiB)", file=sys.stderr)
+
+        def interrupted(iteration: int) -> RunInterrupted:
+            return RunInterrupted(f"stopped by {stop.signal_name} after iteration {iteration}; checkpoint saved. "
+                                  f"Resume with: python train.py --resume {run_dir}")
+
+        writer = runlog.MetricsWriter(run_dir, config.tensorboard)
+        progress = runlog.Progress(config.num_iterations * config.batch_size, config.progress)
+        rows = runlog.read_metrics(writer.path)
+        train_start = time.time()
+        try:
+            if stop.signal_name:
+                if done_iterations not in checkpoint.saved_iterations(run_dir):
+                    save(done_iterations)
+                raise interrupted(done_iterations)
             for c in range(done_iterations // config.iterations_per_chunk, config.num_chunks):
                 state, metrics = chunk(state)
                 metrics = jax.device_get(metrics)
@@ -125,38 +140,22 @@ def train_run(config: Config, resume_dir: str | None = None, deadline: float | N
                     row["wall_s"] = round(elapsed, 3)
                 writer.write(chunk_rows)
                 rows.extend(chunk_rows)
-                if not np.all(metrics.finite):
-                    bad = ~np.asarray(metrics.finite)  # [seeds, iterations of the chunk]
-                    step = int(np.argmax(bad.any(axis=0)))
-                    seed_index = int(np.argmax(bad[:, step]))
-                    kept = checkpoint.saved_iterations(run_dir)
-                    raise NonFiniteError(
-                        f"non-finite loss or parameters at iteration {c * config.iterations_per_chunk + step + 1}, "
-                        f"seed {config.seed + seed_index}; stopped without saving"
-                        + (f"; the last good checkpoint is iteration {kept[-1]}." if kept else ".")
-                    )
+                _check_finite(metrics, c * config.iterations_per_chunk, config.seed, run_dir)
                 last = iteration == config.num_iterations
-                due = config.checkpoint_every and iteration % config.checkpoint_every == 0
                 if deadline is not None and time.time() > deadline and not stop.signal_name:
                     stop.signal_name = "the deadline"
-                if last or due or stop.signal_name:
-                    saved = time.time()
-                    saver.save(iteration, state, checkpoint.describe(config, obs_size, action_size, iteration))
-                    print(f"checkpoint {iteration} saved in {time.time() - saved:.2f}s "
-                          f"({checkpoint.size_bytes(run_dir, iteration) / 2**20:.1f} MiB)", file=sys.stderr)
+                if last or stop.signal_name or (config.checkpoint_every and iteration % config.checkpoint_every == 0):
+                    save(iteration)
                 steps = chunk_rows[-1]["env_steps"]
                 recent = list(runlog.final_returns(rows, last=3).values())
                 progress.update(steps, (steps - done_iterations * config.batch_size) * config.seeds / elapsed,
                                 float(np.mean(recent)) if recent else None, elapsed)
                 if stop.signal_name and not last:
-                    raise RunInterrupted(
-                        f"stopped by {stop.signal_name} after iteration {iteration}; checkpoint saved. "
-                        f"Resume with: python train.py --resume {run_dir}"
-                    )
-    finally:
-        progress.close()
-        writer.close()
-        saver.close()
+                    raise interrupted(iteration)
+        finally:
+            progress.close()
+            writer.close()
+            saver.close()
 
     summary = _summary(config, run_dir, rows, compile_s, time.time() - train_start,
                        (config.num_iterations - done_iterations) * config.batch_size * config.seeds)
@@ -165,6 +164,20 @@ def train_run(config: Config, resume_dir: str | None = None, deadline: float | N
     with open(os.path.join(run_dir, "summary.json"), "w") as f:
         json.dump(summary, f, indent=2)
     return summary
+
+
+def _check_finite(metrics, first_iteration: int, first_seed: int, run_dir: str) -> None:
+    """Raise NonFiniteError naming the first iteration and seed of the chunk whose loss or parameters are not finite."""
+    bad = ~np.asarray(metrics.finite)  # [seeds, iterations of the chunk]
+    if not bad.any():
+        return
+    step = int(np.argmax(bad.any(axis=0)))
+    seed_index = int(np.argmax(bad[:, step]))
+    kept = checkpoint.saved_iterations(run_dir)
+    raise NonFiniteError(
+        f"non-finite loss or parameters at iteration {first_iteration + step + 1}, seed {first_seed + seed_index}; "
+        "stopped without saving" + (f"; the last good checkpoint is iteration {kept[-1]}." if kept else ".")
+    )
 
 
 def _summary(config: Config, run_dir: str, rows: list[dict], compile_s: float, train_s: float, steps: int) -> dict:

@@ -265,3 +265,24 @@ def test_round_trip_of_an_mjx_training_state_with_empty_arrays(tmp_path):
     assert jax.tree.structure(restored) == jax.tree.structure(state)
     for a, b in zip(jax.tree.leaves(state), jax.tree.leaves(restored), strict=True):
         np.testing.assert_array_equal(np.asarray(a), np.asarray(b))
+
+
+def test_sigterm_during_set_up_stops_before_training_with_a_resumable_checkpoint(tmp_path):
+    proc = subprocess.Popen([sys.executable, os.path.join(ROOT, "train.py"), *TOY, "--run_dir", str(tmp_path),
+                             "--run_name", "early"], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            cwd=ROOT)
+    lines = []
+    for line in proc.stderr:  # "run directory ..." is printed just before the training program compiles
+        lines.append(line)
+        if line.startswith("run directory"):
+            proc.send_signal(signal.SIGTERM)
+            break
+    _, err = proc.communicate(timeout=300)
+    err = "".join(lines) + err
+    assert proc.returncode == 0, err[-2000:]
+    assert "stopped by SIGTERM after iteration 0" in err
+    run = str(tmp_path / "early")
+    assert checkpoint.saved_iterations(run) == [0]
+    result = command("--resume", run)
+    assert result.returncode == 0, result.stderr[-2000:]
+    assert checkpoint.saved_iterations(run) == [36, 40]
