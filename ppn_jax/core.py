@@ -45,6 +45,7 @@ def core_step(net: Network, params, state: jax.Array, action: jax.Array) -> Core
 
 def rollout_states(net: Network, params, s0: jax.Array, actions: jax.Array, num_states: int) -> jax.Array:
     """s^0..s^{S-1} from s0 [B, Y] along actions [B, >= S-1, A]; returns [B, S, Y]. One lax.scan over depth."""
+    assert actions.shape[0] == s0.shape[0] and actions.shape[1] >= num_states - 1, (s0.shape, actions.shape)
     if num_states == 1:
         return s0[:, None]
 

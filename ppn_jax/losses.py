@@ -146,6 +146,8 @@ def ppn_loss(
     params: {"net": network parameters, optionally "log_std": [A] learned}; scheduled_log_std: [] or [A], used
     when params has no "log_std".
     """
+    B, S = batch.mask.shape
+    assert batch.actions.shape[:2] == (B, S) and settings.num_states == S, (batch.actions.shape, settings)
     use_reward = settings.d_r > 0
     pred = core.predict(net, params["net"], batch.obs, batch.actions, settings.num_states, use_reward)
     log_std = jnp.broadcast_to(params.get("log_std", scheduled_log_std), pred.mean.shape[-1:])

@@ -25,6 +25,7 @@ def gae(
     a truncated step bootstraps from it; a terminated step does not bootstrap; neither passes advantage back
     across the episode boundary. The last step of the segment bootstraps from `next_values[-1]`.
     """
+    assert rewards.shape == values.shape == next_values.shape == terminated.shape == truncated.shape
     not_terminated = 1.0 - terminated.astype(jnp.float32)
     continues = not_terminated * (1.0 - truncated.astype(jnp.float32))
     deltas = rewards + gamma * not_terminated * next_values - values
