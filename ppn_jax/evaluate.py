@@ -132,6 +132,16 @@ def run_episodes(
     return EpisodeResults(carry.returns, carry.lengths)
 
 
+def run_seeds(env, net: Network, params, obs_stats, log_std, obs_clip, keys, **episode_options) -> EpisodeResults:
+    """`run_episodes` for every seed at once, on the host afterwards: params, obs_stats (or None), log_std, obs_clip
+    and keys have a leading seed axis [N, ...]; results are [N, episodes]."""
+
+    def one_seed(params, stats, log_std, obs_clip, key):
+        return run_episodes(env, net, params, stats, log_std, key, obs_clip=obs_clip, **episode_options)
+
+    return jax.device_get(jax.jit(jax.vmap(one_seed))(params, obs_stats, log_std, obs_clip, keys))
+
+
 def episode_states(env, net: Network, params, obs_stats, log_std, key, *, episode_length: int, obs_clip=10.0):
     """One deterministic mpc episode of a single env: (pipeline states stacked [T, ...], its length)."""
     planner = make_planner("mpc", net, 1, deterministic=True)
@@ -228,14 +238,10 @@ def main(argv: list[str] | None = None) -> int:
     env = envs.make_env(config.task)
     stats = agents.obs_stats
 
-    def one_seed(params, stats, log_std, obs_clip, key):
-        return run_episodes(env, agents.network, params, stats, log_std, key, mode=args.mode, depth=depth,
-                            num_episodes=args.episodes, episode_length=config.episode_length,
-                            deterministic=args.deterministic, obs_clip=obs_clip)
-
     keys = jax.vmap(jax.random.PRNGKey)(np.asarray(agents.seeds) + 20_000)
-    results = jax.device_get(jax.jit(jax.vmap(one_seed))(agents.params, stats, agents.log_std, agents.obs_clip,
-                                                          keys))
+    results = run_seeds(env, agents.network, agents.params, stats, agents.log_std, agents.obs_clip, keys,
+                        mode=args.mode, depth=depth, num_episodes=args.episodes,
+                        episode_length=config.episode_length, deterministic=args.deterministic)
     per_seed = results.returns.mean(axis=1)
     report = {
         "run_dir": args.run_dir, "task": config.task, "algo": config.algo, "iteration": agents.iteration,

@@ -201,21 +201,17 @@ def _summary(config: Config, run_dir: str, rows: list[dict], compile_s: float, t
 
 def evaluate_final(trainer: Trainer, state) -> dict:
     """Deterministic mpc episodes of every seed's final policy (vmapped over seeds)."""
-    from ppn_jax.evaluate import run_episodes
+    from ppn_jax.evaluate import run_seeds
     from ppn_jax.trainer import current_log_std
 
     config = trainer.config
-
-    def one_seed(state, key):
-        return run_episodes(
-            trainer.env, trainer.network, state.params["net"],
-            state.obs_stats if config.normalize_observations else None, current_log_std(config, state)[1], key,
-            num_episodes=config.eval_episodes, episode_length=config.episode_length, deterministic=True,
-            obs_clip=state.hparams.obs_clip,
-        )
-
     keys = jax.vmap(jax.random.PRNGKey)(np.arange(config.seeds) + 10_000 + config.seed)
-    results = jax.device_get(jax.jit(jax.vmap(one_seed))(state, keys))
+    results = run_seeds(
+        trainer.env, trainer.network, state.params["net"],
+        state.obs_stats if config.normalize_observations else None,
+        jax.vmap(lambda s: current_log_std(config, s)[1])(state), state.hparams.obs_clip, keys,
+        num_episodes=config.eval_episodes, episode_length=config.episode_length, deterministic=True,
+    )
     per_seed = results.returns.mean(axis=1)
     return {
         "eval_return_by_seed": {str(config.seed + k): float(v) for k, v in enumerate(per_seed)},
