@@ -1,8 +1,10 @@
 """Throughput of the raw MJX simulator, our PPO2, our PPN at several depths, and brax's PPO, in one process.
 
-Each variant compiles first (timed apart), runs one warm-up call, then is timed over `--calls` calls; env steps per
-second count every agent's steps (seeds x envs). Ratios are against the raw simulator and against brax's PPO of the
-same run. Settings:
+All variants compile first, concurrently in threads (each one's compile seconds are measured under that sharing of
+the CPU; `compile_wall_s` is the whole phase), then each in turn runs one warm-up call and is timed over `--calls`
+calls; env steps per second count every agent's steps (seeds x envs). "ppo2, 1 epoch" runs one epoch instead of K,
+so the difference to ppo2 is what K - 1 epochs of updates cost. Ratios are against the raw simulator and against
+brax's PPO of the same run. Settings:
   paper:      64 envs x 32 steps (2048 samples per iteration), 15 seeds vmapped in one program;
   throughput: 4096 envs x 32 steps, one seed.
 Usage (GPU):  python bench/throughput.py --task ant --setting throughput
@@ -14,6 +16,7 @@ Writes <out>/<card>-<task>-<setting>.json and prints a table last.
 from __future__ import annotations
 
 import argparse
+import concurrent.futures
 import functools
 import json
 import os
@@ -27,7 +30,7 @@ import numpy as np
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 sys.path.insert(0, ROOT)
 
-from ppn_jax import Config, envs, make_train  # noqa: E402
+from ppn_jax import Config, envs, make_train, parallel  # noqa: E402
 
 SETTINGS = {"paper": dict(num_envs=64, seeds=15), "throughput": dict(num_envs=4096, seeds=1)}
 
@@ -45,45 +48,48 @@ def peak_memory() -> int | None:
     return stats.get("peak_bytes_in_use")
 
 
-def timed(fn, arg, calls: int):
-    """(compile seconds, steady seconds per call): compile, one warm-up call, then `calls` timed calls."""
+def compile_variant(build):
+    """(compiled function, its argument, compile seconds) of `build() -> (fn, arg)`; runs in a worker thread, so
+    all variants compile concurrently (XLA releases the GIL) and the wall time is the slowest one's."""
     start = time.time()
+    fn, arg = build()
     compiled = jax.jit(fn).lower(arg).compile()
-    compile_s = time.time() - start
-    out = compiled(arg)
-    jax.block_until_ready(out)
+    return compiled, arg, time.time() - start
+
+
+def steady_seconds(compiled, arg, calls: int) -> float:
+    """Seconds per call after one warm-up call, all outputs kept so that XLA cannot drop work."""
+    jax.block_until_ready(compiled(arg))
     start = time.time()
     for _ in range(calls):
         out = compiled(arg)
     jax.block_until_ready(out)
-    return compile_s, (time.time() - start) / calls
+    return (time.time() - start) / calls
 
 
-def raw_simulator(task: str, total_envs: int, steps: int, calls: int):
+def raw_simulator(task: str, total_envs: int, steps: int):
+    """Build the raw simulator's 100-step scan with random actions over `total_envs` envs."""
     env = envs.make_env(task)
     state = envs.reset(env, jax.random.PRNGKey(0), total_envs)
 
     def rollout(state):
-        def one_step(carry, key):
-            state, _ = carry
+        def one_step(state, key):
             action = jax.random.uniform(key, (total_envs, env.action_size), minval=-1.0, maxval=1.0)
-            return (jax.vmap(env.step)(state, action), None), None
+            return jax.vmap(env.step)(state, action), None
 
-        (state, _), _ = jax.lax.scan(one_step, (state, None), jax.random.split(jax.random.PRNGKey(1), steps))
+        state, _ = jax.lax.scan(one_step, state, jax.random.split(jax.random.PRNGKey(1), steps))
         return state.obs
 
-    compile_s, seconds = timed(rollout, state.inner, calls)
-    return compile_s, total_envs * steps / seconds
+    return rollout, state.inner
 
 
-def ours(config: Config, calls: int):
+def ours(config: Config):
+    """Build one training chunk of `config.seeds` vmapped agents, laid out over devices as `config.parallel` says
+    (jit follows the placed state's shardings)."""
     trainer = make_train(config)
     keys = jax.vmap(jax.random.PRNGKey)(np.arange(config.seeds))
-    state = jax.jit(jax.vmap(trainer.init))(keys)
-    chunk = jax.vmap(trainer.train_chunk)
-    compile_s, seconds = timed(chunk, state, calls)  # all outputs returned, so XLA cannot drop the work
-    steps = config.iterations_per_chunk * config.batch_size * config.seeds
-    return compile_s, steps / seconds
+    layout = parallel.plan(config, config.seeds)
+    return jax.vmap(trainer.train_chunk), parallel.place(layout, jax.jit(jax.vmap(trainer.init))(keys))
 
 
 def brax_ppo(task: str, num_envs: int, unroll_length: int, num_minibatches: int, epochs: int, iterations: int):
@@ -129,6 +135,9 @@ def main() -> int:
     parser.add_argument("--calls", type=int, default=3, help="timed calls per variant")
     parser.add_argument("--depths", type=int, nargs="+", default=[1, 2, 5, 10])
     parser.add_argument("--no_brax", action="store_true", help="skip brax's PPO")
+    parser.add_argument("--parallel", default="auto", help="our trainer's layout over devices (config field)")
+    parser.add_argument("--num_devices", type=int, default=1,
+                        help="devices for our trainer (0: all); the raw simulator and brax's PPO use one")
     parser.add_argument("--out", default=os.path.join(ROOT, "bench", "results"))
     args = parser.parse_args()
     setting = dict(SETTINGS[args.setting])
@@ -136,35 +145,58 @@ def main() -> int:
     seeds = args.seeds or setting["seeds"]
     base = Config(task=args.task, num_envs=num_envs, unroll_length=args.unroll_length,
                   num_minibatches=args.num_minibatches, num_epochs=args.epochs, iterations_per_chunk=args.iterations,
-                  total_steps=1_000_000, seeds=seeds, progress=False)
+                  total_steps=1_000_000, seeds=seeds, progress=False, parallel=args.parallel,
+                  num_devices=args.num_devices)
 
     result = {"card": card_name(), "device_kind": jax.devices()[0].device_kind, "jax_version": jax.__version__,
               "task": args.task, "setting": args.setting, "num_envs": num_envs, "unroll_length": args.unroll_length,
-              "num_minibatches": args.num_minibatches, "epochs": args.epochs, "seeds": seeds, "compile_s": {}}
-    compile_s, result["raw_env_sps"] = raw_simulator(args.task, num_envs * seeds, 100, args.calls)
-    result["compile_s"]["raw_env"] = compile_s
-    compile_s, result["ppo2_sps"] = ours(base.replace(algo="ppo2"), args.calls)
-    result["compile_s"]["ppo2"] = compile_s
-    result["ppn_sps"] = {}
+              "num_minibatches": args.num_minibatches, "epochs": args.epochs, "seeds": seeds,
+              "layout": parallel.plan(base, seeds).describe(), "compile_s": {}}
+    raw_steps = 100
+    variants = {"raw_env": functools.partial(raw_simulator, args.task, num_envs * seeds, raw_steps),
+                "ppo2": functools.partial(ours, base.replace(algo="ppo2"))}
+    # One epoch instead of K: the difference to ppo2 is the cost of K - 1 epochs of updates.
+    variants["ppo2_1_epoch"] = functools.partial(ours, base.replace(algo="ppo2", num_epochs=1))
     for d in args.depths:
-        compile_s, result["ppn_sps"][str(d)] = ours(base.replace(algo="ppn", depth=d), args.calls)
-        result["compile_s"][f"ppn_d{d}"] = compile_s
+        variants[f"ppn_d{d}"] = functools.partial(ours, base.replace(algo="ppn", depth=d))
+    start = time.time()
+    with concurrent.futures.ThreadPoolExecutor(len(variants)) as pool:
+        compiled = dict(zip(variants, pool.map(compile_variant, variants.values()), strict=True))
+    result["compile_wall_s"] = time.time() - start
+    samples = {"raw_env": num_envs * seeds * raw_steps}
+    sps = {}
+    for name, (fn, arg, compile_s) in compiled.items():
+        result["compile_s"][name] = compile_s
+        steps = samples.get(name, args.iterations * num_envs * args.unroll_length * seeds)
+        sps[name] = steps / steady_seconds(fn, arg, args.calls)
+        print(f"{name}: {sps[name]:.0f} env steps/s, compiled in {compile_s:.1f} s", file=sys.stderr, flush=True)
+    result["raw_env_sps"] = sps["raw_env"]
+    result["ppo2_sps"] = sps["ppo2"]
+    result["ppo2_1_epoch_sps"] = sps["ppo2_1_epoch"]
+    result["ppn_sps"] = {str(d): sps[f"ppn_d{d}"] for d in args.depths}
     result["brax_ppo_sps"] = None
+    result["peak_gpu_mem_bytes"] = peak_memory()
+    os.makedirs(args.out, exist_ok=True)
+    devices = "" if args.num_devices == 1 else f"-{parallel.plan(base, seeds).num_devices}dev"
+    path = os.path.join(args.out, f"{result['card']}-{args.task}-{args.setting}{devices}.json")
+
+    def write() -> None:  # after our variants, and again after brax's PPO: a run cut short keeps what it measured
+        with open(path, "w") as f:
+            json.dump(result, f, indent=2)
+
+    write()
     if not args.no_brax:
         total_s, result["brax_ppo_sps"] = brax_ppo(args.task, num_envs, args.unroll_length, args.num_minibatches,
                                                    args.epochs, args.iterations)
         result["compile_s"]["brax_ppo_total_run"] = total_s
     result["peak_gpu_mem_bytes"] = peak_memory()
-
-    os.makedirs(args.out, exist_ok=True)
-    path = os.path.join(args.out, f"{result['card']}-{args.task}-{args.setting}.json")
-    with open(path, "w") as f:
-        json.dump(result, f, indent=2)
+    write()
 
     raw = result["raw_env_sps"]
     brax = result["brax_ppo_sps"]
-    rows = [("raw simulator", raw, result["compile_s"]["raw_env"]), ("ppo2", result["ppo2_sps"],
-                                                                     result["compile_s"]["ppo2"])]
+    rows = [("raw simulator", raw, result["compile_s"]["raw_env"]),
+            ("ppo2", result["ppo2_sps"], result["compile_s"]["ppo2"]),
+            ("ppo2, 1 epoch", result["ppo2_1_epoch_sps"], result["compile_s"]["ppo2_1_epoch"])]
     rows += [(f"ppn d={d}", sps, result["compile_s"][f"ppn_d{d}"]) for d, sps in result["ppn_sps"].items()]
     print(f"\n{result['device_kind']}, jax {jax.__version__}, {args.task}, {args.setting}: {num_envs} envs x "
           f"{args.unroll_length} steps, {seeds} seeds; wrote {path}")

@@ -7,6 +7,7 @@ written by `ppn_jax.sweep`) and writes:
   eval_mean_return, eval_std_return (deterministic evaluation of the final policy, where the run made one);
 - `OUT/results_tables.md`: per experiment a table of mean +- std, and the CDF of a normal fitted to the seeds'
   final returns, read at the paper's returns (ant: 2, 20, 200, 2000; walker2d: 4, 40, 400, 4000);
+  and, where results hold `ablation` (sweep specs with an `ablation` key), the transition ablation's table;
 - `OUT/figures/<experiment>.png`: learning curves, one panel per task, variants overlaid, mean and one-std band.
 Standard deviations are over seeds with ddof = 0 (the normal fit's maximum-likelihood scale).
 """
@@ -116,7 +117,21 @@ def tables_markdown(results: list[dict[str, Any]]) -> str:
                 values = [v for v in r["final_return_by_seed"].values() if v is not None]
                 out.append(f"| {variant(r)} | " + " | ".join(f"{p:.3f}" for p in normal_cdf(values, points)) + " |")
             out.append("")
+        out += ablation_table([r for r in results if r["experiment"] == experiment and r.get("ablation")])
     return "\n".join(out)
+
+
+def ablation_table(results: list[dict[str, Any]]) -> list[str]:
+    """The transition ablation: per run, mean +- std over seeds of the return under each action-selection mode."""
+    if not results:
+        return []
+    modes = [m for m in ("mpc", "trajectory", "repeat") if any(m in r["ablation"] for r in results)]
+    out = ["Transition ablation: return (sampled actions, plan length d = d_pi) by action selection.", "",
+           "| task | variant | " + " | ".join(modes) + " |", "| --- | --- |" + " --- |" * len(modes)]
+    for r in sorted(results, key=lambda r: (r["task"], variant(r))):
+        cells = [_pm(*stats(r["ablation"][m])) if m in r["ablation"] else "" for m in modes]
+        out.append(f"| {r['task']} | {variant(r)} | " + " | ".join(cells) + " |")
+    return out + [""]
 
 
 def mean_curve(result: dict[str, Any], grid: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

@@ -38,7 +38,8 @@ def _manager(run_dir: str, keep: int | None, read_only: bool) -> ocp.CheckpointM
     options = ocp.CheckpointManagerOptions(
         max_to_keep=keep, enable_async_checkpointing=False, create=not read_only, read_only=read_only
     )
-    return ocp.CheckpointManager(checkpoint_dir(run_dir), options=options, item_names=("state", "meta"))
+    handlers = {"state": ocp.StandardCheckpointHandler(), "meta": ocp.JsonCheckpointHandler()}
+    return ocp.CheckpointManager(checkpoint_dir(run_dir), options=options, item_handlers=handlers)
 
 
 def describe(config: Config, obs_size: int, action_size: int, iteration: int) -> dict[str, Any]:
@@ -150,6 +151,24 @@ def check_compatible(meta: dict[str, Any], config: Config, obs_size: int, action
                 f"the checkpoint in {run_dir} was made with {name}={meta.get(name)!r}, but this run has "
                 f"{name}={want!r}."
             )
+
+
+def restore_flat(run_dir: str, iteration: int) -> dict[str, Any]:
+    """A checkpoint's state as saved ({path name: array}, see `flatten`) on this process's first device, whatever
+    devices it was saved from, without knowing its structure."""
+    manager = _manager(run_dir, None, read_only=True)
+    device = jax.sharding.SingleDeviceSharding(jax.devices()[0])
+    try:
+        saved = manager.item_metadata(iteration)["state"]
+        target = {name: jax.ShapeDtypeStruct(m.shape, m.dtype, sharding=device) for name, m in saved.items()}
+        return manager.restore(iteration, args=ocp.args.Composite(state=ocp.args.StandardRestore(target))).state
+    except Exception as e:  # orbax raises many kinds for damaged files
+        raise CheckpointError(
+            f"checkpoint {iteration} in {checkpoint_dir(run_dir)} cannot be read ({type(e).__name__}); "
+            "it may be truncated or corrupt."
+        ) from None
+    finally:
+        manager.close()
 
 
 def restore_state(run_dir: str, iteration: int, abstract_state):

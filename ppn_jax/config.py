@@ -5,6 +5,9 @@ Every field carries its help text and its kind:
 - ``static``: a compile-time constant (a shape, a count, a choice of code path). Changing it recompiles.
 - ``traced``: a number that enters the compiled program as an array (`HyperParams`), so it can differ per
   vmapped agent without recompiling.
+- ``variant``: the algorithm's choices (algorithm, depths, clipping scheme). Each agent carries them as traced
+  values, so runs that differ only in variant and traced fields train side by side in one compiled program, sized
+  for the largest depth among them (`ProgramShape`); a lone run's program is sized for itself.
 - ``host``: used only by the command on the host (paths, display).
 
 `validate` checks everything before anything is compiled and raises `ConfigError` with one sentence naming
@@ -36,6 +39,7 @@ NETWORKS = ("ppn", "baselines")
 STD_MODES = ("schedule", "learned")
 CLIPPING_SCHEMES = ("grounded", "ungrounded", "none")
 REGRESSION_LOSSES = ("huber", "squared")
+PARALLEL_MODES = ("auto", "seeds", "envs", "none")
 
 # Defaults that depend on the algorithm: a PPN field left as None takes its value from here.
 PPN_DEFAULT_DEPTH = 2
@@ -56,7 +60,7 @@ class Config:
 
     # --- task and algorithm -------------------------------------------------------------------------------
     task: str = _field("inverted_pendulum", "static", f"Environment: one of {', '.join(TASKS)}.")
-    algo: str = _field("ppn", "static", "Algorithm: 'ppn' or 'ppo2' (PPN with alpha_r=0, d_pi=1, d_v=0).")
+    algo: str = _field("ppn", "variant", "Algorithm: 'ppn' or 'ppo2' (PPN with alpha_r=0, d_pi=1, d_v=0).")
     network: str = _field(
         "ppn",
         "static",
@@ -78,16 +82,24 @@ class Config:
         10, "static", "Iterations compiled into one call; the host logs and shows progress between chunks."
     )
 
+    # --- devices ----------------------------------------------------------------------------------------------
+    parallel: str = _field(
+        "auto", "static", "How a program spreads over devices: 'auto' (the seed axis over the most devices that "
+        "divide the agent count), 'seeds' (agents split across devices), 'envs' (each agent's envs split across "
+        "devices, gradients averaged) or 'none' (one device). Results do not depend on it beyond float rounding."
+    )
+    num_devices: int = _field(0, "static", "Devices to use (0: every device jax.devices() lists).")
+
     # --- PPN depths and coefficients ---------------------------------------------------------------------
-    depth: int | None = _field(None, "static", "PPN depth d for all heads (default 2); ppo2 takes no depth.")
-    d_pi: int | None = _field(None, "static", "Policy depth (default: depth); ppo2 uses 1.")
-    d_v: int | None = _field(None, "static", "Value depth (default: depth); ppo2 uses 0.")
-    d_r: int | None = _field(None, "static", "Reward depth (default: depth); ppo2 uses 0.")
+    depth: int | None = _field(None, "variant", "PPN depth d for all heads (default 2); ppo2 takes no depth.")
+    d_pi: int | None = _field(None, "variant", "Policy depth (default: depth); ppo2 uses 1.")
+    d_v: int | None = _field(None, "variant", "Value depth (default: depth); ppo2 uses 0.")
+    d_r: int | None = _field(None, "variant", "Reward depth (default: depth); ppo2 uses 0.")
     alpha_v: float = _field(0.5, "traced", "Value-loss coefficient.")
     alpha_r: float | None = _field(None, "traced", "Reward-loss coefficient (ppn default 1.0); ppo2 uses 0.")
     alpha_h: float = _field(0.0, "traced", "Entropy coefficient.")
     clipping: str = _field(
-        "grounded", "static", "PPN clipping scheme: 'grounded', 'ungrounded' or 'none' (heads unclipped)."
+        "grounded", "variant", "PPN clipping scheme: 'grounded', 'ungrounded' or 'none' (heads unclipped)."
     )
     regression_loss: str = _field("huber", "static", "Value and reward loss h: 'huber' (delta 1) or 'squared' (d^2/2).")
 
@@ -301,6 +313,7 @@ def validate(config: Config) -> Config:
     _choice(config, "clipping", CLIPPING_SCHEMES)
     _choice(config, "regression_loss", REGRESSION_LOSSES)
     _choice(config, "std_mode", STD_MODES)
+    _choice(config, "parallel", PARALLEL_MODES)
     for name in (
         "hidden_size", "episode_length", "num_envs", "unroll_length", "num_minibatches", "num_epochs",
         "total_steps", "iterations_per_chunk", "seeds", "learning_rate", "clip_eps", "value_clip_eps",
@@ -308,7 +321,7 @@ def validate(config: Config) -> Config:
         "keep_checkpoints",
     ):
         _positive(config, name)
-    for name in ("alpha_v", "alpha_r", "alpha_h", "seed", "eval_episodes", "checkpoint_every"):
+    for name in ("alpha_v", "alpha_r", "alpha_h", "seed", "eval_episodes", "checkpoint_every", "num_devices"):
         _non_negative(config, name)
     for name in ("gamma", "gae_lambda"):
         _unit_interval(config, name)
@@ -351,7 +364,8 @@ def validate(config: Config) -> Config:
 
 
 class HyperParams(typing.NamedTuple):
-    """The traced fields as float32 scalars: carried in the training state, so a vmapped run may vary them."""
+    """The traced fields as float32 scalars, and the variant fields as the loss reads them: carried in the training
+    state, so a vmapped run may vary them per agent without recompiling."""
 
     learning_rate: Any
     max_grad_norm: Any
@@ -368,13 +382,61 @@ class HyperParams(typing.NamedTuple):
     init_log_std: Any
     obs_clip: Any
     reward_clip: Any
+    d_pi: Any  # int32: policy terms at depths i < d_pi
+    d_v: Any  # int32: value terms at depths i <= d_v
+    d_r: Any  # int32: reward terms at depths i < d_r
+    clip_heads: Any  # bool: value and reward heads clipped (not the 'none' scheme)
+    ungrounded: Any  # bool: clip around the old parameters' depth rollout
+
+
+VARIANT_HYPERPARAMS = ("d_pi", "d_v", "d_r", "clip_heads", "ungrounded")
 
 
 def hyperparams(config: Config) -> HyperParams:
     import jax.numpy as jnp
 
-    values = {name: getattr(config, name) for name in HyperParams._fields}
+    values = {name: getattr(config, name) for name in HyperParams._fields if name not in VARIANT_HYPERPARAMS}
     values["value_clip_eps"] = config.clip_eps if config.value_clip_eps is None else config.value_clip_eps
     values["reward_clip_eps"] = config.clip_eps if config.reward_clip_eps is None else config.reward_clip_eps
     values["alpha_r"] = config.reward_coef
-    return HyperParams(**{k: jnp.asarray(v, jnp.float32) for k, v in values.items()})
+    values = {name: jnp.asarray(value, jnp.float32) for name, value in values.items()}
+    d_pi, d_v, d_r = config.depths
+    values.update(d_pi=jnp.int32(d_pi), d_v=jnp.int32(d_v), d_r=jnp.int32(d_r),
+                  clip_heads=jnp.bool_(config.clipping != "none"),
+                  ungrounded=jnp.bool_(config.clipping == "ungrounded"))
+    return HyperParams(**values)
+
+
+class ProgramShape(typing.NamedTuple):
+    """The compile-time sizes of the update, shared by every agent of one program."""
+
+    num_states: int  # abstract states s^0..s^{S-1} rolled out: the largest num_states of the agents
+    use_reward: bool  # some agent trains the reward head (d_r > 0)
+    ungrounded: bool  # some agent needs the ungrounded references
+
+
+def program_shape(configs: typing.Sequence[Config]) -> ProgramShape:
+    return ProgramShape(
+        num_states=max(c.num_states for c in configs),
+        use_reward=any(c.depths[2] > 0 for c in configs),
+        ungrounded=any(c.clipping == "ungrounded" for c in configs),
+    )
+
+
+# Host fields that the shared chunk loop of one program reads, so its runs must agree on them.
+SHARED_HOST_FIELDS = ("checkpoint_every",)
+
+
+def program_key(config: Config) -> tuple:
+    """Runs with equal keys can train in one compiled program: they agree on every static field."""
+    return tuple((name, getattr(config, name)) for name in FIELDS
+                 if field_kind(name) == "static" or name in SHARED_HOST_FIELDS)
+
+
+def check_shareable(configs: typing.Sequence[Config]) -> None:
+    """ConfigError naming the first field that keeps these runs from sharing one program."""
+    first = program_key(configs[0])
+    for config in configs[1:]:
+        for (name, want), (_, value) in zip(first, program_key(config), strict=True):
+            _check(value == want, f"{name}={value!r} differs from {want!r}: runs in one program may differ only "
+                   "in traced, variant and host fields.")

@@ -197,6 +197,26 @@ def render_mp4(env, states, length: int, path: str, width: int = 480, height: in
     imageio.mimwrite(path, frames, fps=max(1, round(1.0 / float(env.dt))), macro_block_size=8)
 
 
+def evaluate_agents(agents, mode: str, depth: int, episodes: int, deterministic: bool) -> dict:
+    """Every seed of loaded `agents` (`policy.load_agents`) for `episodes` episodes in `mode`: a JSON-ready report
+    with the returns and lengths of every episode and the mean and std over seeds of each seed's mean return."""
+    config = agents.config
+    keys = jax.vmap(jax.random.PRNGKey)(np.asarray(agents.seeds) + 20_000)
+    results = run_seeds(envs.make_env(config.task), agents.network, agents.params, agents.obs_stats, agents.log_std,
+                        agents.obs_clip, keys, mode=mode, depth=depth, num_episodes=episodes,
+                        episode_length=config.episode_length, deterministic=deterministic)
+    per_seed = results.returns.mean(axis=1)
+    return {
+        "task": config.task, "algo": config.algo, "iteration": agents.iteration, "mode": mode, "depth": depth,
+        "deterministic": deterministic, "episodes": episodes,
+        "returns_by_seed": {str(s): results.returns[k].tolist() for k, s in enumerate(agents.seeds)},
+        "lengths_by_seed": {str(s): results.lengths[k].tolist() for k, s in enumerate(agents.seeds)},
+        "mean_return_by_seed": {str(s): float(per_seed[k]) for k, s in enumerate(agents.seeds)},
+        "mean_return": float(per_seed.mean()),
+        "std_return": float(per_seed.std()),
+    }
+
+
 def main(argv: list[str] | None = None) -> int:
     """`python -m ppn_jax.evaluate RUN_DIR [--episodes N] [--mode M] [--depth d] [--deterministic] [--render]`."""
     import argparse
@@ -237,21 +257,7 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     env = envs.make_env(config.task)
     stats = agents.obs_stats
-
-    keys = jax.vmap(jax.random.PRNGKey)(np.asarray(agents.seeds) + 20_000)
-    results = run_seeds(env, agents.network, agents.params, stats, agents.log_std, agents.obs_clip, keys,
-                        mode=args.mode, depth=depth, num_episodes=args.episodes,
-                        episode_length=config.episode_length, deterministic=args.deterministic)
-    per_seed = results.returns.mean(axis=1)
-    report = {
-        "run_dir": args.run_dir, "task": config.task, "algo": config.algo, "iteration": agents.iteration,
-        "mode": args.mode, "depth": depth, "deterministic": args.deterministic, "episodes": args.episodes,
-        "returns_by_seed": {str(s): results.returns[k].tolist() for k, s in enumerate(agents.seeds)},
-        "lengths_by_seed": {str(s): results.lengths[k].tolist() for k, s in enumerate(agents.seeds)},
-        "mean_return_by_seed": {str(s): float(per_seed[k]) for k, s in enumerate(agents.seeds)},
-        "mean_return": float(per_seed.mean()),
-        "std_return": float(per_seed.std()),
-    }
+    report = {"run_dir": args.run_dir, **evaluate_agents(agents, args.mode, depth, args.episodes, args.deterministic)}
     name = f"eval_{args.mode}_d{depth}{'_deterministic' if args.deterministic else ''}.json"
     with open(os.path.join(args.run_dir, name), "w") as f:
         json.dump(report, f, indent=2)

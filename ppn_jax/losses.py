@@ -42,16 +42,13 @@ class LossInputs(NamedTuple):
 class LossSettings(NamedTuple):
     """Compile-time choices of the loss."""
 
-    d_pi: int
-    d_v: int
-    d_r: int
-    num_states: int
-    clip_heads: bool  # False for the 'none' scheme: value and reward heads unclipped
+    num_states: int  # S: depths the windows and the rollout cover
+    use_reward: bool  # evaluate the reward head (False when no agent of the program has d_r > 0)
     regression: str  # 'huber' or 'squared'
 
 
-class LossCoefs(NamedTuple):
-    """Traced coefficients (scalars)."""
+class LossParams(NamedTuple):
+    """Traced scalars: coefficients, clip ranges, and the depths, so that agents of one program may differ in them."""
 
     clip_eps: jax.Array
     value_clip_eps: jax.Array
@@ -59,6 +56,14 @@ class LossCoefs(NamedTuple):
     alpha_v: jax.Array
     alpha_r: jax.Array
     alpha_h: jax.Array
+    d_pi: jax.Array  # int: policy terms at depths i < d_pi
+    d_v: jax.Array  # int: value terms at depths i <= d_v
+    d_r: jax.Array  # int: reward terms at depths i < d_r
+    clip_heads: jax.Array  # bool: False for the 'none' scheme (value and reward heads unclipped)
+
+    @classmethod
+    def from_hyperparams(cls, hp) -> LossParams:
+        return cls(**{name: getattr(hp, name) for name in cls._fields})
 
 
 class LossMetrics(NamedTuple):
@@ -97,14 +102,13 @@ def clipped_surrogate(logp, logp_old, logp_ref, advantages, eps):
     return jnp.maximum(unclipped, clipped), selected
 
 
-def clipped_regression(prediction, reference, target, eps, kind: str, clip: bool):
-    """max(h(pred - target), h(pred_clip - target)), pred_clip = ref + clip(pred - ref, -eps, eps); elementwise."""
+def clipped_regression(prediction, reference, target, eps, kind: str, clip):
+    """max(h(pred - target), h(pred_clip - target)), pred_clip = ref + clip(pred - ref, -eps, eps), where `clip`
+    (a traced bool) holds, else h(pred - target); elementwise."""
     unclipped = regression_loss(prediction - target, kind)
-    if not clip:
-        return unclipped, jnp.zeros_like(unclipped, dtype=bool)
     clipped = regression_loss(reference + jnp.clip(prediction - reference, -eps, eps) - target, kind)
-    selected = (jnp.abs(prediction - reference) > eps) & (clipped > unclipped)
-    return jnp.maximum(unclipped, clipped), selected
+    selected = clip & (jnp.abs(prediction - reference) > eps) & (clipped > unclipped)
+    return jnp.where(selected, clipped, unclipped), selected
 
 
 def _per_sample_mean(values, weights):
@@ -139,7 +143,7 @@ def ppn_loss(
     scheduled_log_std: jax.Array,
     net: Network,
     settings: LossSettings,
-    coefs: LossCoefs,
+    loss_params: LossParams,
 ) -> tuple[jax.Array, LossMetrics]:
     """L = mean_t (L^pi_t + alpha_v L^v_t + alpha_r L^r_t); PPO2's loss when alpha_r = 0, d_pi = 1, d_v = 0.
 
@@ -148,34 +152,34 @@ def ppn_loss(
     """
     B, S = batch.mask.shape
     assert batch.actions.shape[:2] == (B, S) and settings.num_states == S, (batch.actions.shape, settings)
-    use_reward = settings.d_r > 0
-    pred = core.predict(net, params["net"], batch.obs, batch.actions, settings.num_states, use_reward)
+    pred = core.predict(net, params["net"], batch.obs, batch.actions, settings.num_states, settings.use_reward)
     log_std = jnp.broadcast_to(params.get("log_std", scheduled_log_std), pred.mean.shape[-1:])
 
     logp = distribution.log_prob(batch.actions, pred.mean, log_std)  # [B, S]
     policy_terms, policy_clipped = clipped_surrogate(
-        logp, batch.logp_old, batch.ref_logp, batch.advantages, coefs.clip_eps
+        logp, batch.logp_old, batch.ref_logp, batch.advantages, loss_params.clip_eps
     )
-    w_pi = depth_weights(batch.mask, settings.d_pi)
+    w_pi = depth_weights(batch.mask, loss_params.d_pi)
     entropy = distribution.entropy(log_std)
-    policy_loss = _per_sample_mean(policy_terms, w_pi) - coefs.alpha_h * entropy
+    policy_loss = _per_sample_mean(policy_terms, w_pi) - loss_params.alpha_h * entropy
 
     value_terms, value_clipped = clipped_regression(
-        pred.value, batch.ref_value, batch.returns, coefs.value_clip_eps, settings.regression, settings.clip_heads
+        pred.value, batch.ref_value, batch.returns, loss_params.value_clip_eps, settings.regression,
+        loss_params.clip_heads,
     )
-    w_v = depth_weights(batch.mask, settings.d_v + 1)
+    w_v = depth_weights(batch.mask, loss_params.d_v + 1)
     value_loss = _per_sample_mean(value_terms, w_v)
 
-    total = policy_loss + coefs.alpha_v * value_loss
+    total = policy_loss + loss_params.alpha_v * value_loss
     zeros = jnp.zeros(settings.num_states)
     reward_metrics = dict(reward=zeros, reward_clip_frac=zeros, reward_error=zeros)
-    if use_reward:
+    if settings.use_reward:
         reward_terms, reward_clipped = clipped_regression(
-            pred.reward, batch.ref_reward, batch.rewards, coefs.reward_clip_eps, settings.regression,
-            settings.clip_heads,
+            pred.reward, batch.ref_reward, batch.rewards, loss_params.reward_clip_eps, settings.regression,
+            loss_params.clip_heads,
         )
-        w_r = depth_weights(batch.mask, settings.d_r)
-        total = total + coefs.alpha_r * _per_sample_mean(reward_terms, w_r)
+        w_r = depth_weights(batch.mask, loss_params.d_r)
+        total = total + loss_params.alpha_r * _per_sample_mean(reward_terms, w_r)
         reward_metrics = dict(
             reward=_per_depth_mean(reward_terms, w_r),
             reward_clip_frac=_per_depth_mean(reward_clipped, w_r),

@@ -12,7 +12,6 @@ from typing import Any, NamedTuple
 
 import jax
 import jax.numpy as jnp
-import orbax.checkpoint as ocp
 
 from ppn_jax import checkpoint, distribution, normalize
 from ppn_jax.config import Config
@@ -39,21 +38,7 @@ def load_agents(run_dir: str, iteration: int | None = None) -> Agents:
     config = resume_config(run_dir, {})
     iteration = checkpoint.latest_iteration(run_dir) if iteration is None else iteration
     meta = checkpoint.read_meta(run_dir, iteration)
-    manager = ocp.CheckpointManager(
-        checkpoint.checkpoint_dir(run_dir), options=ocp.CheckpointManagerOptions(read_only=True),
-        item_names=("state", "meta"),
-    )
-    try:
-        raw = checkpoint.nest(
-            manager.restore(iteration, args=ocp.args.Composite(state=ocp.args.StandardRestore())).state
-        )
-    except Exception as e:
-        raise checkpoint.CheckpointError(
-            f"checkpoint {iteration} in {checkpoint.checkpoint_dir(run_dir)} cannot be read ({type(e).__name__}); "
-            "it may be truncated or corrupt."
-        ) from None
-    finally:
-        manager.close()
+    raw = checkpoint.nest(checkpoint.restore_flat(run_dir, iteration))
     hp = raw["hparams"]
     if "log_std" in raw["params"]:
         log_std = jnp.asarray(raw["params"]["log_std"])

@@ -59,16 +59,19 @@ class MetricsWriter:
     """Appends one JSON line per (iteration, seed) to metrics.jsonl; each line is written whole and flushed, so an
     interrupted run leaves a file whose every complete line parses."""
 
-    def __init__(self, run_dir: str, tensorboard: bool):
+    def __init__(self, run_dir: str, tensorboard: bool, primary: bool = True):
+        """primary: False on every process but the first of a multi-host run, which then writes nothing."""
         self.path = os.path.join(run_dir, "metrics.jsonl")
-        self._file = open(self.path, "a")  # noqa: SIM115 (kept open for the whole run, closed in close())
+        self._file = open(self.path, "a") if primary else None  # noqa: SIM115 (open for the run, closed in close())
         self._tb = None
-        if tensorboard:
+        if tensorboard and primary:
             from tensorboardX import SummaryWriter
 
             self._tb = SummaryWriter(os.path.join(run_dir, "tensorboard"))
 
     def write(self, rows: list[dict[str, Any]]) -> None:
+        if self._file is None:
+            return
         self._file.write("".join(json.dumps(row) + "\n" for row in rows))
         self._file.flush()
         if self._tb is not None:
@@ -82,7 +85,8 @@ class MetricsWriter:
             self._tb.flush()
 
     def close(self) -> None:
-        self._file.close()
+        if self._file is not None:
+            self._file.close()
         if self._tb is not None:
             self._tb.close()
 

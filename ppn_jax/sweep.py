@@ -10,9 +10,16 @@ resumable, so that a sweep can span many time-limited machine sessions.
     tasks: [hopper, walker2d]      # optional: every task x every variant
     variants: [{algo: ppo2}, {algo: ppn, depth: 1}, {algo: ppn, depth: 2}]
     runs: [{task: inverted_double_pendulum, algo: ppn, depth: 2, seeds: 5}]   # optional: explicit runs
+    share_programs: true           # default: runs that differ only in variant and traced fields train together
+    ablation: {modes: [mpc, trajectory, repeat], episodes: 10}   # optional: the transition ablation
 
+With `ablation`, every finished run's final policies are also evaluated in each action-selection mode (sampling,
+plan length d = the run's d_pi) and the result holds `ablation: {mode: {seed: mean return}}`.
 A finished run (its result file exists) is skipped; an unfinished one resumes from its newest checkpoint (with the
 env states it saved, so nothing is re-initialised); `--minutes` stops the sweep in time, saving a checkpoint.
+Runs of one task that differ only in algorithm, depths, clipping or traced fields (PPO2, PPN d=1 and PPN d=2 of
+the baseline comparison) train side by side in one compiled program: each keeps its own run directory and result,
+and the program costs little more than its deepest run alone while the simulator is latency-bound.
 """
 
 from __future__ import annotations
@@ -27,9 +34,10 @@ from typing import Any
 import yaml
 
 from ppn_jax import checkpoint, runlog
-from ppn_jax.config import Config, ConfigError, from_dict, validate
+from ppn_jax.config import Config, ConfigError, from_dict, program_key, validate
 
-SPEC_KEYS = ("name", "results", "runs_dir", "common", "tasks", "variants", "runs")
+SPEC_KEYS = ("name", "results", "runs_dir", "share_programs", "ablation", "common", "tasks", "variants", "runs")
+ABLATION_KEYS = ("modes", "episodes")
 
 
 def run_name(config: Config) -> str:
@@ -64,6 +72,16 @@ def load_spec(path: str) -> tuple[dict[str, Any], list[Config]]:
     entries += spec.get("runs") or []
     if not entries:
         raise ConfigError(f"sweep spec {path} names no runs (give tasks and variants, or runs).")
+    ablation = spec.get("ablation")
+    if ablation is not None:
+        from ppn_jax.evaluate import MODES
+
+        unknown = sorted(set(ablation) - set(ABLATION_KEYS)) if isinstance(ablation, dict) else ["(not a mapping)"]
+        modes = ablation.get("modes", list(MODES)) if isinstance(ablation, dict) else []
+        if unknown or not set(modes) <= set(MODES) or int(ablation.get("episodes", 10)) < 1:
+            raise ConfigError(f"sweep spec {path} has an ablation it cannot run; give {{modes: [a subset of "
+                              f"{', '.join(MODES)}], episodes: N >= 1}}.")
+        spec["ablation"] = {"modes": modes, "episodes": int(ablation.get("episodes", 10))}
     configs = []
     for entry in entries:
         config = validate(from_dict({**common, **entry}))
@@ -92,6 +110,23 @@ def learning_curves(rows: list[dict[str, Any]]) -> dict[str, Any]:
     return curves
 
 
+def transition_ablation(run_dir: str, ablation: dict[str, Any]) -> dict[str, dict[str, float]]:
+    """{mode: {seed: mean return}} of a run's final policies under each action-selection mode (sampling actions;
+    plan length d = d_pi). 'trajectory' needs the transition model, so a 'baselines' network skips it."""
+    from ppn_jax.evaluate import evaluate_agents
+    from ppn_jax.policy import load_agents
+
+    agents = load_agents(run_dir)
+    depth = agents.config.depths[0]
+    out = {}
+    for mode in ablation["modes"]:
+        if mode == "trajectory" and agents.network.transition is None:
+            continue
+        report = evaluate_agents(agents, mode, depth, ablation["episodes"], deterministic=False)
+        out[mode] = report["mean_return_by_seed"]
+    return out
+
+
 def write_result(spec: dict[str, Any], config: Config, summary: dict[str, Any]) -> str:
     run_dir = os.path.join(config.run_dir, config.run_name)
     rows = runlog.read_metrics(os.path.join(run_dir, "metrics.jsonl"))
@@ -104,6 +139,8 @@ def write_result(spec: dict[str, Any], config: Config, summary: dict[str, Any]) 
         "eval_return_by_seed": summary.get("eval_return_by_seed"),
         "curves": learning_curves(rows), "summary": summary,
     }
+    if spec.get("ablation"):
+        result["ablation"] = transition_ablation(run_dir, spec["ablation"])
     path = result_path(spec, config)
     os.makedirs(os.path.dirname(path), exist_ok=True)
     tmp = path + ".tmp"
@@ -113,33 +150,48 @@ def write_result(spec: dict[str, Any], config: Config, summary: dict[str, Any]) 
     return path
 
 
+def program_groups(configs: list[Config], share_programs: bool = True) -> list[list[Config]]:
+    """Runs in order of first appearance, gathered into groups that train in one compiled program: same static
+    fields (`config.program_key`) and the same saved iteration (fresh runs count as 0)."""
+    if not share_programs:
+        return [[c] for c in configs]
+    groups: dict[tuple, list[Config]] = {}
+    for config in configs:
+        saved = checkpoint.saved_iterations(os.path.join(config.run_dir, config.run_name))
+        groups.setdefault((program_key(config), saved[-1] if saved else 0), []).append(config)
+    return list(groups.values())
+
+
 def run_sweep(spec: dict[str, Any], configs: list[Config], minutes: float | None = None) -> dict[str, str]:
-    """Run every unfinished run in order; returns {run name: 'skipped' | 'finished' | 'stopped'}."""
-    from ppn_jax.runner import RunInterrupted, train_run
+    """Run every unfinished run, those that can share a program side by side (spec `share_programs`, default
+    true); returns {run name: 'skipped' | 'finished' | 'stopped' | 'not started'}."""
+    from ppn_jax.runner import RunInterrupted, train_runs
 
     deadline = None if minutes is None else time.time() + 60 * minutes
     status: dict[str, str] = {}
+    pending = []
     for config in configs:
         if os.path.exists(result_path(spec, config)):
             status[config.run_name] = "skipped"
-            continue
+        else:
+            pending.append(config)
+    for group in program_groups(pending, spec.get("share_programs", True)):
         if deadline is not None and time.time() > deadline:
-            status[config.run_name] = "not started"
-            continue
-        run_dir = os.path.join(config.run_dir, config.run_name)
-        resume = checkpoint.saved_iterations(run_dir) != []
-        print(f"sweep {spec['name']}: {'resuming' if resume else 'starting'} {config.run_name}", file=sys.stderr)
+            break
+        run_dirs = [os.path.join(c.run_dir, c.run_name) for c in group]
+        resume = [d if checkpoint.saved_iterations(d) else None for d in run_dirs]
+        names = [f"{c.run_name} ({'resuming' if r else 'starting'})" for c, r in zip(group, resume, strict=True)]
+        print(f"sweep {spec['name']}: {', '.join(names)}", file=sys.stderr)
         try:
-            summary = train_run(config, run_dir if resume else None, deadline=deadline)
+            summaries = train_runs(group, resume, deadline=deadline)
         except RunInterrupted as e:
             print(e, file=sys.stderr)
-            status[config.run_name] = "stopped"
+            status.update({c.run_name: "stopped" for c in group})
             break
-        write_result(spec, config, summary)
-        status[config.run_name] = "finished"
-    for config in configs:
-        status.setdefault(config.run_name, "not started")
-    return status
+        for config, summary in zip(group, summaries, strict=True):
+            write_result(spec, config, summary)
+            status[config.run_name] = "finished"
+    return {c.run_name: status.get(c.run_name, "not started") for c in configs}
 
 
 def main(argv: list[str] | None = None) -> int:

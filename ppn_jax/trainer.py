@@ -16,7 +16,7 @@ import optax
 from flax import struct
 
 from ppn_jax import distribution, envs, losses, normalize, rollout, targets
-from ppn_jax.config import Config, HyperParams, hyperparams, validate
+from ppn_jax.config import Config, HyperParams, check_shareable, hyperparams, program_shape, validate
 from ppn_jax.networks import Network, make_network
 
 
@@ -76,19 +76,21 @@ def explained_variance(prediction: jax.Array, target: jax.Array) -> jax.Array:
     return 1.0 - jnp.var(target - prediction) / jnp.maximum(jnp.var(target), 1e-8)
 
 
-def make_train(config: Config) -> Trainer:
+def make_train(config: Config, shared_with: tuple[Config, ...] = ()) -> Trainer:
+    """The pure training functions of `config`. `shared_with`: other runs whose agents this program also trains
+    (their own `hyperparams` passed to `init`); they may differ from `config` only in traced, variant and host
+    fields, and the update is sized for the largest depth among them all."""
     validate(config)
+    for other in shared_with:
+        validate(other)
+    check_shareable((config, *shared_with))
+    shape = program_shape((config, *shared_with))
     env = envs.make_env(config.task)
     obs_size, action_size = env.observation_size, env.action_size
     net = make_network(config.network, action_size, config.hidden_size)
     optimizer = optax.scale_by_adam(eps=1e-5)
-    d_pi, d_v, d_r = config.depths
-    num_states = config.num_states
-    settings = losses.LossSettings(
-        d_pi=d_pi, d_v=d_v, d_r=d_r, num_states=num_states,
-        clip_heads=config.clipping != "none", regression=config.regression_loss,
-    )
-    use_reward = d_r > 0
+    num_states, use_reward = shape.num_states, shape.use_reward
+    settings = losses.LossSettings(num_states, use_reward, config.regression_loss)
     T, E, M = config.unroll_length, config.num_envs, config.num_minibatches
 
     def init(key, hp: HyperParams | None = None) -> TrainState:
@@ -137,13 +139,13 @@ def make_train(config: Config) -> Trainer:
         actions = win(traj.action)
         flat_obs = targets.samples(obs)
         logp_old, value_old, reward_old = win(traj.logp), win(values), win(reward_old)
-        if config.clipping == "ungrounded":
+        refs = (logp_old, value_old, reward_old)
+        if shape.ungrounded:
             ref_logp, ref_value, ref_reward = losses.ungrounded_references(
                 net, p, flat_obs, actions, log_std, num_states, use_reward
             )
-            refs = (ref_logp, ref_value, ref_reward if use_reward else reward_old)
-        else:
-            refs = (logp_old, value_old, reward_old)
+            ungrounded = (ref_logp, ref_value, ref_reward if use_reward else reward_old)
+            refs = tuple(jnp.where(hp.ungrounded, u, g) for u, g in zip(ungrounded, refs, strict=True))
         batch = losses.LossInputs(
             obs=flat_obs,
             actions=actions,
@@ -161,14 +163,12 @@ def make_train(config: Config) -> Trainer:
     def update(state: TrainState, batch: losses.LossInputs, scheduled_log_std, learning_rate, key):
         """K epochs of shuffled minibatches; returns new params, optimiser state and mean metrics."""
         hp = state.hparams
-        coefs = losses.LossCoefs(
-            hp.clip_eps, hp.value_clip_eps, hp.reward_clip_eps, hp.alpha_v, hp.alpha_r, hp.alpha_h
-        )
+        loss_params = losses.LossParams.from_hyperparams(hp)
         grad_fn = jax.grad(losses.ppn_loss, has_aux=True)
 
         def minibatch_step(carry, minibatch):
             params, opt_state = carry
-            grads, metrics = grad_fn(params, minibatch, scheduled_log_std, net, settings, coefs)
+            grads, metrics = grad_fn(params, minibatch, scheduled_log_std, net, settings, loss_params)
             grad_norm = optax.global_norm(grads)
             grads = jax.tree.map(lambda g: g * jnp.minimum(1.0, hp.max_grad_norm / (grad_norm + 1e-6)), grads)
             updates, opt_state = optimizer.update(grads, opt_state)

@@ -223,7 +223,7 @@ def test_load_policy_in_a_fresh_process_reproduces_the_training_time_policy(fini
 
     config = resume_config(finished_run, {})
     trainer = make_train(config)
-    state, _ = _restore(trainer, finished_run)
+    state, _ = _restore(trainer, config, finished_run)
     obs = np.random.default_rng(0).uniform(-1, 1, size=(32, 2)).astype(np.float32)
     p = jax.tree.map(lambda x: x[0], state.params["net"])
     stats = jax.tree.map(lambda x: x[0], state.obs_stats)

@@ -10,7 +10,13 @@ from ppn_jax import core, distribution, losses
 from ppn_jax.networks import make_network
 
 OBS, ACT, B = 5, 3, 6
-COEFS = losses.LossCoefs(*(jnp.float32(x) for x in (0.2, 0.15, 0.25, 0.5, 1.0, 0.01)))
+COEFS = (0.2, 0.15, 0.25, 0.5, 1.0, 0.01)  # clip_eps, value_clip_eps, reward_clip_eps, alpha_v, alpha_r, alpha_h
+
+
+def loss_params(d_pi, d_v, d_r, clip_heads=True):
+    """The traced loss parameters of a test: COEFS and the given depths."""
+    return losses.LossParams(*(jnp.float32(x) for x in COEFS), jnp.int32(d_pi), jnp.int32(d_v), jnp.int32(d_r),
+                             jnp.bool_(clip_heads))
 
 
 def setup(num_states, seed=0, noise=0.3):
@@ -47,10 +53,10 @@ def test_ppn_loss_matches_numpy_reference(depths, clip_heads, regression):
     d_pi, d_v, d_r = depths
     num_states = max(d_pi, d_v + 1, d_r)
     net, params, batch, log_std = setup(num_states)
-    settings = losses.LossSettings(d_pi, d_v, d_r, num_states, clip_heads, regression)
-    loss, metrics = losses.ppn_loss(params, batch, log_std, net, settings, COEFS)
+    settings = losses.LossSettings(num_states, True, regression)
+    loss, metrics = losses.ppn_loss(params, batch, log_std, net, settings, loss_params(d_pi, d_v, d_r, clip_heads))
     want = reference.ppn_loss(
-        params["net"]["params"], batch, log_std, d_pi, d_v, d_r, *(float(c) for c in COEFS),
+        params["net"]["params"], batch, log_std, d_pi, d_v, d_r, *COEFS,
         h=reference.huber if regression == "huber" else reference.squared, clip_heads=clip_heads,
     )
     np.testing.assert_allclose(float(loss), want, rtol=2e-5, atol=1e-6)
@@ -73,8 +79,8 @@ def ppo2_loss(params, net, obs, actions, advantages, returns, logp_old, value_ol
 def test_remark_ppn_reduces_to_ppo2_in_loss_and_gradients(seed):
     net, params, batch, log_std = setup(1, seed=seed, noise=0.5)
     batch = batch._replace(ref_logp=batch.logp_old, mask=jnp.ones_like(batch.mask))  # PPO2's own references
-    coefs = COEFS._replace(value_clip_eps=COEFS.clip_eps, alpha_h=jnp.float32(0.0))
-    settings = losses.LossSettings(d_pi=1, d_v=0, d_r=0, num_states=1, clip_heads=True, regression="squared")
+    coefs = loss_params(1, 0, 0)._replace(value_clip_eps=jnp.float32(COEFS[0]), alpha_h=jnp.float32(0.0))
+    settings = losses.LossSettings(num_states=1, use_reward=False, regression="squared")
 
     def ppn(p):
         return losses.ppn_loss(p, batch, log_std, net, settings, coefs)[0]
@@ -89,10 +95,33 @@ def test_remark_ppn_reduces_to_ppo2_in_loss_and_gradients(seed):
         np.testing.assert_allclose(np.asarray(g_ppn), np.asarray(g_ppo2), rtol=1e-5, atol=1e-7)
 
 
+@pytest.mark.parametrize("depths", [(1, 0, 0), (2, 1, 2)])
+def test_deeper_program_leaves_a_shallower_agents_loss_and_gradients_unchanged(depths):
+    """An agent sharing a program sized for depth 3 (S = 4, reward head on) trains exactly as in its own program."""
+    net, params, batch, log_std = setup(4)
+    d_pi, d_v, d_r = depths
+    own_states = max(d_pi, d_v + 1, d_r)
+    own_batch = jax.tree.map(lambda x: x[:, :own_states] if x.ndim > 1 and x.shape[1] == 4 else x, batch)
+    traced = loss_params(*depths)
+
+    def loss(p, b, settings):
+        return losses.ppn_loss(p, b, log_std, net, settings, traced)
+
+    shared, shared_metrics = loss(params, batch, losses.LossSettings(4, True, "huber"))
+    own, own_metrics = loss(params, own_batch, losses.LossSettings(own_states, d_r > 0, "huber"))
+    np.testing.assert_allclose(float(shared), float(own), rtol=1e-6)
+    np.testing.assert_allclose(shared_metrics.value[:own_states], own_metrics.value, rtol=1e-6)
+    assert float(jnp.max(jnp.abs(shared_metrics.policy[d_pi:]))) == 0.0
+    grads_shared = jax.grad(lambda p: loss(p, batch, losses.LossSettings(4, True, "huber"))[0])(params)
+    grads_own = jax.grad(lambda p: loss(p, own_batch, losses.LossSettings(own_states, d_r > 0, "huber"))[0])(params)
+    for a, b in zip(jax.tree.leaves(grads_shared), jax.tree.leaves(grads_own), strict=True):
+        np.testing.assert_allclose(np.asarray(a), np.asarray(b), rtol=1e-5, atol=1e-7)
+
+
 def single_head_coefs(head):
     zero, one = jnp.float32(0.0), jnp.float32(1.0)
-    return COEFS._replace(alpha_v=one if head == "value" else zero, alpha_r=one if head == "reward" else zero,
-                          alpha_h=zero)
+    return loss_params(1, 0, 1)._replace(alpha_v=one if head == "value" else zero,
+                                         alpha_r=one if head == "reward" else zero, alpha_h=zero)
 
 
 @pytest.mark.parametrize("head", ["policy", "value", "reward"])
@@ -108,21 +137,21 @@ def test_gradient_is_zero_where_the_clipped_term_is_selected(head):
         ref_value=pred.value - 1.0, returns=pred.value + 1.0,  # clipped value ref + eps is farther from R
         ref_reward=pred.reward - 1.0, rewards=pred.reward + 1.0,
     )
-    settings = losses.LossSettings(d_pi=1, d_v=0, d_r=1, num_states=1, clip_heads=True, regression="huber")
+    settings = losses.LossSettings(num_states=1, use_reward=True, regression="huber")
     coefs = single_head_coefs(head)._replace(clip_eps=jnp.float32(eps))
     grads, metrics = jax.grad(losses.ppn_loss, has_aux=True)(params, batch, log_std, net, settings, coefs)
     assert float(getattr(metrics, f"{head}_clip_frac")[0]) == 1.0
     assert all(float(jnp.max(jnp.abs(g))) == 0.0 for g in jax.tree.leaves(grads))
     # and the same batch with the heads unclipped ('none') does move the value and reward heads
     if head != "policy":
-        unclipped = settings._replace(clip_heads=False)
-        grads = jax.grad(lambda p: losses.ppn_loss(p, batch, log_std, net, unclipped, coefs)[0])(params)
+        unclipped = coefs._replace(clip_heads=jnp.bool_(False))
+        grads = jax.grad(lambda p: losses.ppn_loss(p, batch, log_std, net, settings, unclipped)[0])(params)
         assert any(float(jnp.max(jnp.abs(g))) > 0.0 for g in jax.tree.leaves(grads))
 
 
 def test_masked_terms_contribute_nothing():
     net, params, batch, log_std = setup(3)
-    settings = losses.LossSettings(d_pi=3, d_v=2, d_r=3, num_states=3, clip_heads=True, regression="huber")
+    settings = losses.LossSettings(num_states=3, use_reward=True, regression="huber")
     masked = batch.mask[:, 1:] == 0
     garbage = batch._replace(
         advantages=batch.advantages.at[:, 1:].set(jnp.where(masked, 1e6, batch.advantages[:, 1:])),
@@ -130,8 +159,8 @@ def test_masked_terms_contribute_nothing():
         rewards=batch.rewards.at[:, 1:].set(jnp.where(masked, 1e6, batch.rewards[:, 1:])),
     )
     assert bool(jnp.any(masked))
-    a = losses.ppn_loss(params, batch, log_std, net, settings, COEFS)[0]
-    b = losses.ppn_loss(params, garbage, log_std, net, settings, COEFS)[0]
+    a = losses.ppn_loss(params, batch, log_std, net, settings, loss_params(3, 2, 3))[0]
+    b = losses.ppn_loss(params, garbage, log_std, net, settings, loss_params(3, 2, 3))[0]
     assert float(a) == float(b)
 
 

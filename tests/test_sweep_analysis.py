@@ -18,6 +18,7 @@ def write_spec(tmp_path):
         "common": {"total_steps": 16 * 32 * 8, "seeds": 2, "num_envs": 16, "num_minibatches": 4,
                    "episode_length": 100, "iterations_per_chunk": 2, "checkpoint_every": 2},
         "tasks": ["toy_balance"], "variants": [{"algo": "ppo2"}, {"algo": "ppn", "depth": 2}],
+        "ablation": {"modes": ["mpc", "trajectory", "repeat"], "episodes": 2},
     }
     path = tmp_path / "spec.yaml"
     path.write_text(yaml.safe_dump(spec))
@@ -27,18 +28,26 @@ def write_spec(tmp_path):
 def test_sweep_stops_in_time_resumes_and_skips_finished_runs(tmp_path):
     spec, configs = sweep.load_spec(write_spec(tmp_path))
     assert [c.run_name for c in configs] == ["toy_balance_ppo2", "toy_balance_ppn_d2"]
-    status = sweep.run_sweep(spec, configs, minutes=0.001)  # the deadline passes while the first run compiles
-    assert status == {"toy_balance_ppo2": "stopped", "toy_balance_ppn_d2": "not started"}
-    first_run = os.path.join(configs[0].run_dir, configs[0].run_name)
-    assert checkpoint.saved_iterations(first_run) == [2]
+    assert sweep.program_groups(configs) == [configs]  # PPO2 and PPN d=2 of one task share one program
+    assert sweep.program_groups(configs, share_programs=False) == [[c] for c in configs]
+    status = sweep.run_sweep(spec, configs, minutes=0.001)  # the deadline passes while the program compiles
+    assert status == {"toy_balance_ppo2": "stopped", "toy_balance_ppn_d2": "stopped"}
+    run_dirs = [os.path.join(c.run_dir, c.run_name) for c in configs]
+    assert [checkpoint.saved_iterations(d) for d in run_dirs] == [[2], [2]]
 
     status = sweep.run_sweep(spec, configs)
     assert status == {"toy_balance_ppo2": "finished", "toy_balance_ppn_d2": "finished"}
-    assert checkpoint.saved_iterations(first_run)[-1] == 8
+    assert checkpoint.saved_iterations(run_dirs[0])[-1] == 8
     with open(sweep.result_path(spec, configs[0])) as f:
         result = json.load(f)
     assert result["algo"] == "ppo2" and set(result["final_return_by_seed"]) == {"0", "1"}
+    assert result["summary"]["shared_program_with"] == [run_dirs[1]]
     assert len(result["curves"]["0"]["env_steps"]) > 0
+    with open(sweep.result_path(spec, configs[1])) as f:
+        ablation = json.load(f)["ablation"]
+    assert set(ablation) == {"mpc", "trajectory", "repeat"} and set(ablation["repeat"]) == {"0", "1"}
+    tables = analysis.tables_markdown(analysis.load_results(spec["results"]))
+    assert "Transition ablation" in tables and "| toy_balance | PPN d=2 |" in tables
 
     assert sweep.run_sweep(spec, configs) == {"toy_balance_ppo2": "skipped", "toy_balance_ppn_d2": "skipped"}
 
@@ -47,6 +56,9 @@ def test_sweep_spec_errors(tmp_path):
     path = tmp_path / "bad.yaml"
     path.write_text("name: x\nvariant: []\n")
     with pytest.raises(sweep.ConfigError, match="unknown sweep spec key 'variant'"):
+        sweep.load_spec(str(path))
+    path.write_text("runs: [{task: ant}]\nablation: {modes: [mpc, dream]}\n")
+    with pytest.raises(sweep.ConfigError, match="has an ablation it cannot run"):
         sweep.load_spec(str(path))
     path.write_text("runs: [{task: ant, algo: ppn, depth: 0}]\n")
     with pytest.raises(sweep.ConfigError, match="depth=0 is not accepted"):
@@ -102,4 +114,5 @@ def test_analysis_means_stds_cdf_and_plots(tmp_path):
 def test_shipped_sweep_specs_load():
     folder = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), "configs", "sweeps")
     counts = {name: len(sweep.load_spec(os.path.join(folder, name))[1]) for name in sorted(os.listdir(folder))}
-    assert counts == {"baseline.yaml": 24, "clipping.yaml": 16, "depth.yaml": 8, "heads.yaml": 4, "smoke.yaml": 3}
+    assert counts == {"baseline.yaml": 24, "clipping.yaml": 16, "depth.yaml": 8, "heads.yaml": 4, "ppn_check.yaml": 4,
+                      "smoke.yaml": 3}

@@ -63,3 +63,22 @@ def test_hyperparameters_can_be_vmapped_without_recompiling():
     frozen = [float(np.max(np.abs(a[1] - b[1]))) for a, b in zip(jax.tree.leaves(state.params),
                                                                  jax.tree.leaves(init.params), strict=True)]
     assert max(moved) > 0 and max(frozen) == 0.0  # learning rate 0 leaves agent 1's parameters untouched
+
+
+def test_runs_sharing_one_program_train_as_they_would_alone():
+    """PPO2, PPN d=1 and ungrounded PPN d=2 on one vmapped axis, in a program sized for d=2, each give their own
+    run's result (within float noise: the shared program's kernels have other shapes)."""
+    from ppn_jax import hyperparams
+
+    runs = [small(algo="ppo2"), small(algo="ppn", depth=1), small(algo="ppn", depth=2, clipping="ungrounded")]
+    shared = make_train(runs[0], tuple(runs[1:]))
+    keys = jax.vmap(jax.random.PRNGKey)(np.array([5, 5, 5]))
+    stacked = jax.tree.map(lambda *xs: np.stack(xs), *[hyperparams(c) for c in runs])
+    state, metrics = jax.jit(jax.vmap(shared.train))(keys, stacked)
+    assert metrics.loss.policy.shape[-1] == 3
+    for k, config in enumerate(runs):
+        alone, alone_metrics = jax.jit(make_train(config).train)(jax.random.PRNGKey(5))
+        for a, b in zip(jax.tree.leaves(alone.params), jax.tree.leaves(state.params), strict=True):
+            np.testing.assert_allclose(np.asarray(a), np.asarray(b)[k], rtol=2e-4, atol=2e-5)
+        np.testing.assert_allclose(alone_metrics.episode_return, metrics.episode_return[k], rtol=1e-4)
+        np.testing.assert_allclose(alone_metrics.loss.total, metrics.loss.total[k], rtol=1e-3, atol=1e-5)

@@ -1,7 +1,9 @@
-# Depth study on walker2d and ant: d in {1, 2, 5, 10}, 5 seeds. The transition ablation evaluates these runs with
-# `python -m ppn_jax.evaluate RUN_DIR --mode trajectory|repeat --depth d`.
+# Depth study on walker2d and ant: d in {1, 2, 5, 10}, 5 seeds; the four depths of a task share one program.
+# The transition ablation: every finished run's final policies are evaluated with mpc, trajectory and repeat
+# action selection (plan length d), 10 episodes per seed.
 name: depth
 common: {total_steps: 1000000, seeds: 5, eval_episodes: 10, algo: ppn}
+ablation: {modes: [mpc, trajectory, repeat], episodes: 10}
 tasks: [walker2d, ant]
 variants:
   - {depth: 1}
