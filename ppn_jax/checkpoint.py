@@ -128,11 +128,11 @@ def latest_iteration(run_dir: str) -> int:
     return steps[-1]
 
 
-def read_meta(run_dir: str, iteration: int) -> dict[str, Any]:
-    """The JSON record saved beside a checkpoint's state."""
+def _read(run_dir: str, iteration: int, read):
+    """read(manager) on a read-only manager; a damaged checkpoint becomes one CheckpointError sentence."""
     manager = _manager(run_dir, None, read_only=True)
     try:
-        return manager.restore(iteration, args=ocp.args.Composite(meta=ocp.args.JsonRestore())).meta
+        return read(manager)
     except Exception as e:  # orbax raises many kinds for damaged files
         raise CheckpointError(
             f"checkpoint {iteration} in {checkpoint_dir(run_dir)} cannot be read ({type(e).__name__}); "
@@ -140,6 +140,12 @@ def read_meta(run_dir: str, iteration: int) -> dict[str, Any]:
         ) from None
     finally:
         manager.close()
+
+
+def read_meta(run_dir: str, iteration: int) -> dict[str, Any]:
+    """The JSON record saved beside a checkpoint's state."""
+    return _read(run_dir, iteration,
+                 lambda manager: manager.restore(iteration, args=ocp.args.Composite(meta=ocp.args.JsonRestore())).meta)
 
 
 def check_compatible(meta: dict[str, Any], config: Config, obs_size: int, action_size: int, run_dir: str) -> None:
@@ -156,19 +162,14 @@ def check_compatible(meta: dict[str, Any], config: Config, obs_size: int, action
 def restore_flat(run_dir: str, iteration: int) -> dict[str, Any]:
     """A checkpoint's state as saved ({path name: array}, see `flatten`) on this process's first device, whatever
     devices it was saved from, without knowing its structure."""
-    manager = _manager(run_dir, None, read_only=True)
     device = jax.sharding.SingleDeviceSharding(jax.devices()[0])
-    try:
+
+    def read(manager):
         saved = manager.item_metadata(iteration)["state"]
         target = {name: jax.ShapeDtypeStruct(m.shape, m.dtype, sharding=device) for name, m in saved.items()}
         return manager.restore(iteration, args=ocp.args.Composite(state=ocp.args.StandardRestore(target))).state
-    except Exception as e:  # orbax raises many kinds for damaged files
-        raise CheckpointError(
-            f"checkpoint {iteration} in {checkpoint_dir(run_dir)} cannot be read ({type(e).__name__}); "
-            "it may be truncated or corrupt."
-        ) from None
-    finally:
-        manager.close()
+
+    return _read(run_dir, iteration, read)
 
 
 def restore_state(run_dir: str, iteration: int, abstract_state):
