@@ -3,7 +3,8 @@
 All variants compile first, concurrently in threads (each one's compile seconds are measured under that sharing of
 the CPU; `compile_wall_s` is the whole phase), then each in turn runs one warm-up call and is timed over `--calls`
 calls; env steps per second count every agent's steps (seeds x envs). "ppo2, 1 epoch" runs one epoch instead of K,
-so the difference to ppo2 is what K - 1 epochs of updates cost. Ratios are against the raw simulator and against
+so the difference to ppo2 is what K - 1 epochs of updates cost; "ppo2, seg. resets" makes fresh reset states once per
+segment (`reset_states: per_segment`) instead of every step. Ratios are against the raw simulator and against
 brax's PPO of the same run. Settings:
   paper:      64 envs x 32 steps (2048 samples per iteration), 15 seeds vmapped in one program;
   throughput: 4096 envs x 32 steps, one seed.
@@ -157,6 +158,8 @@ def main() -> int:
                 "ppo2": functools.partial(ours, base.replace(algo="ppo2"))}
     # One epoch instead of K: the difference to ppo2 is the cost of K - 1 epochs of updates.
     variants["ppo2_1_epoch"] = functools.partial(ours, base.replace(algo="ppo2", num_epochs=1))
+    # Fresh reset states once per segment instead of every step: the difference is what the per-step resets cost.
+    variants["ppo2_segment_resets"] = functools.partial(ours, base.replace(algo="ppo2", reset_states="per_segment"))
     for d in args.depths:
         variants[f"ppn_d{d}"] = functools.partial(ours, base.replace(algo="ppn", depth=d))
     start = time.time()
@@ -173,6 +176,7 @@ def main() -> int:
     result["raw_env_sps"] = sps["raw_env"]
     result["ppo2_sps"] = sps["ppo2"]
     result["ppo2_1_epoch_sps"] = sps["ppo2_1_epoch"]
+    result["ppo2_segment_resets_sps"] = sps["ppo2_segment_resets"]
     result["ppn_sps"] = {str(d): sps[f"ppn_d{d}"] for d in args.depths}
     result["brax_ppo_sps"] = None
     result["peak_gpu_mem_bytes"] = peak_memory()
@@ -196,7 +200,8 @@ def main() -> int:
     brax = result["brax_ppo_sps"]
     rows = [("raw simulator", raw, result["compile_s"]["raw_env"]),
             ("ppo2", result["ppo2_sps"], result["compile_s"]["ppo2"]),
-            ("ppo2, 1 epoch", result["ppo2_1_epoch_sps"], result["compile_s"]["ppo2_1_epoch"])]
+            ("ppo2, 1 epoch", result["ppo2_1_epoch_sps"], result["compile_s"]["ppo2_1_epoch"]),
+            ("ppo2, seg. resets", result["ppo2_segment_resets_sps"], result["compile_s"]["ppo2_segment_resets"])]
     rows += [(f"ppn d={d}", sps, result["compile_s"][f"ppn_d{d}"]) for d, sps in result["ppn_sps"].items()]
     print(f"\n{result['device_kind']}, jax {jax.__version__}, {args.task}, {args.setting}: {num_envs} envs x "
           f"{args.unroll_length} steps, {seeds} seeds; wrote {path}")

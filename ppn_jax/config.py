@@ -40,6 +40,7 @@ STD_MODES = ("schedule", "learned")
 CLIPPING_SCHEMES = ("grounded", "ungrounded", "none")
 REGRESSION_LOSSES = ("huber", "squared")
 PARALLEL_MODES = ("auto", "seeds", "envs", "none")
+RESET_STATES = ("every_step", "per_segment")
 
 # Defaults that depend on the algorithm: a PPN field left as None takes its value from here.
 PPN_DEFAULT_DEPTH = 2
@@ -69,6 +70,11 @@ class Config:
     )
     hidden_size: int = _field(128, "static", "Width of every hidden layer and of the abstract state (ppn network).")
     episode_length: int = _field(1000, "static", "Time limit of an episode in env steps (a cut there is a truncation).")
+    reset_states: str = _field(
+        "every_step", "static", "Where an env whose episode ended restarts: 'every_step' (a fresh random state made "
+        "at that step: exact, and costs one vectorised reset per step) or 'per_segment' (one fresh state per env "
+        "made when the segment starts; an env ending twice in one segment restarts from the same state)."
+    )
 
     # --- sizes ----------------------------------------------------------------------------------------------
     num_envs: int = _field(64, "static", "Environments stepped in parallel per agent.")
@@ -314,6 +320,7 @@ def validate(config: Config) -> Config:
     _choice(config, "regression_loss", REGRESSION_LOSSES)
     _choice(config, "std_mode", STD_MODES)
     _choice(config, "parallel", PARALLEL_MODES)
+    _choice(config, "reset_states", RESET_STATES)
     for name in (
         "hidden_size", "episode_length", "num_envs", "unroll_length", "num_minibatches", "num_epochs",
         "total_steps", "iterations_per_chunk", "seeds", "learning_rate", "clip_eps", "value_clip_eps",

@@ -138,7 +138,7 @@ class StepResult:
 
 
 def reset(env: Env, key: jax.Array, num_envs: int) -> EnvState:
-    inner = _strong(jax.vmap(env.reset)(jax.random.split(key, num_envs)))
+    inner = fresh_states(env, key, num_envs)
     return EnvState(
         inner=inner,
         steps=jnp.zeros((num_envs,), jnp.int32),
@@ -146,22 +146,25 @@ def reset(env: Env, key: jax.Array, num_envs: int) -> EnvState:
     )
 
 
+def fresh_states(env: Env, key: jax.Array, num_envs: int) -> State:
+    """New random initial states [E] for the envs whose episodes end (`step`'s `fresh`)."""
+    return _strong(jax.vmap(env.reset)(jax.random.split(key, num_envs)))
+
+
 def step(
-    env: Env, state: EnvState, action: jax.Array, key: jax.Array, episode_length: int
+    env: Env, state: EnvState, action: jax.Array, fresh: State, episode_length: int
 ) -> tuple[EnvState, StepResult]:
-    """Step every env with `action` [E, act] (already clipped to the action bounds) and reset those that ended.
+    """Step every env with `action` [E, act] (already clipped to the action bounds); an env whose episode ended
+    starts its next one from its entry of `fresh` [E] (see `fresh_states`).
 
     A terminal step that also hits the time limit counts as a termination (nothing to bootstrap).
     """
-    num_envs = action.shape[0]
     stepped = _strong(jax.vmap(env.step)(state.inner, action))
     steps = state.steps + 1
     terminated = stepped.done > 0
     truncated = (steps >= episode_length) & ~terminated
     ended = terminated | truncated
     episode_return = state.episode_return + stepped.reward
-
-    fresh = _strong(jax.vmap(env.reset)(jax.random.split(key, num_envs)))
 
     def select(new, old):
         return jnp.where(ended.reshape(ended.shape + (1,) * (old.ndim - 1)), new, old)

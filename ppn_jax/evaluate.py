@@ -104,20 +104,22 @@ def run_episodes(
     log_std = jnp.broadcast_to(log_std, (env.action_size,))
     reset_key, key = jax.random.split(key)
     env_state = envs.reset(env, reset_key, num_episodes)
+    first_states = env_state.inner
     zeros = jnp.zeros((num_episodes,))
 
     def observe(obs):
         return obs if obs_stats is None else normalize.normalize(obs_stats, obs, obs_clip)
 
     def one_step(carry: _EvalCarry, t):
-        key, plan_key, reset_key = jax.random.split(carry.key, 3)
+        key, plan_key = jax.random.split(carry.key)
         plan = jax.lax.cond(
             t % horizon == 0,
             lambda: planner(params, observe(carry.env_state.obs), log_std, plan_key),
             lambda: carry.plan,
         )
         action = jnp.clip(plan[:, t % horizon], -1.0, 1.0)
-        env_state, result = envs.step(env, carry.env_state, action, reset_key, episode_length)
+        # Only each env's first episode counts, so an env that ended restarts from its first state (no fresh reset).
+        env_state, result = envs.step(env, carry.env_state, action, first_states, episode_length)
         alive = carry.alive & ~(result.terminated | result.truncated)
         return _EvalCarry(
             env_state, plan, alive,
@@ -147,12 +149,14 @@ def episode_states(env, net: Network, params, obs_stats, log_std, key, *, episod
     planner = make_planner("mpc", net, 1, deterministic=True)
     env_state = envs.reset(env, key, 1)
 
+    first_state = env_state.inner
+
     def one_step(carry, _):
         env_state, alive, key = carry
-        key, reset_key = jax.random.split(key)
+        key, plan_key = jax.random.split(key)
         obs = env_state.obs if obs_stats is None else normalize.normalize(obs_stats, env_state.obs, obs_clip)
-        action = jnp.clip(planner(params, obs, log_std, key)[:, 0], -1.0, 1.0)
-        env_state, result = envs.step(env, env_state, action, reset_key, episode_length)
+        action = jnp.clip(planner(params, obs, log_std, plan_key)[:, 0], -1.0, 1.0)
+        env_state, result = envs.step(env, env_state, action, first_state, episode_length)
         pipeline_state = jax.tree.map(lambda x: x[0], env_state.inner.pipeline_state)
         return (env_state, alive & ~(result.terminated[0] | result.truncated[0]), key), (pipeline_state, alive)
 

@@ -49,14 +49,25 @@ def collect(
     gamma: jax.Array,
     obs_clip: jax.Array,
     normalize_obs: bool,
+    reset_states: str,
 ) -> tuple[RolloutCarry, Trajectory]:
-    """Run the behaviour policy for unroll_length steps in every env; actions are clipped to [-1, 1] for the env."""
+    """Run the behaviour policy for unroll_length steps in every env; actions are clipped to [-1, 1] for the env.
+
+    reset_states: 'every_step' makes fresh states for the envs that end at every step, 'per_segment' once here.
+    """
+    num_envs = carry.discounted_return.shape[0]
+    segment_fresh = None
+    if reset_states == "per_segment":
+        segment_key, key = jax.random.split(carry.key)
+        carry = carry._replace(key=key)
+        segment_fresh = envs.fresh_states(env, segment_key, num_envs)
 
     def one_step(carry: RolloutCarry, _):
         key, act_key, reset_key = jax.random.split(carry.key, 3)
         obs = carry.env_state.obs
         action, logp = policy_action(net, params, obs_stats, obs, log_std, act_key, obs_clip, normalize_obs)
-        env_state, result = envs.step(env, carry.env_state, jnp.clip(action, -1.0, 1.0), reset_key, episode_length)
+        fresh = envs.fresh_states(env, reset_key, num_envs) if segment_fresh is None else segment_fresh
+        env_state, result = envs.step(env, carry.env_state, jnp.clip(action, -1.0, 1.0), fresh, episode_length)
         discounted = carry.discounted_return * gamma + result.reward
         ended = result.terminated | result.truncated
         next_carry = RolloutCarry(env_state, jnp.where(ended, 0.0, discounted), key)

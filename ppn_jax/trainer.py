@@ -194,7 +194,7 @@ def make_train(config: Config, shared_with: tuple[Config, ...] = ()) -> Trainer:
         carry, traj = rollout.collect(
             env, net, state.params, state.obs_stats, log_std, state.rollout,
             unroll_length=T, episode_length=config.episode_length, gamma=hp.gamma, obs_clip=hp.obs_clip,
-            normalize_obs=config.normalize_observations,
+            normalize_obs=config.normalize_observations, reset_states=config.reset_states,
         )
         batch, explained_var = build_batch(state, traj, log_std)
         progress = state.iteration / config.num_iterations

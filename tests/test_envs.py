@@ -5,14 +5,14 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from ppn_jax import envs
+from ppn_jax import Config, envs, make_train, rollout
 
 
 def test_truncation_reports_the_true_last_observation_and_resets():
     env = envs.make_env("toy_balance")
     state = envs.reset(env, jax.random.PRNGKey(0), 3)
     # action -x holds x' = x + 0.1 (x - x) = x: the point stays put and never terminates
-    step = jax.jit(lambda s, k: envs.step(env, s, -s.obs, k, episode_length=4))
+    step = jax.jit(lambda s, k: envs.step(env, s, -s.obs, envs.fresh_states(env, k, 3), episode_length=4))
     for i in range(4):
         before = state.obs
         state, result = step(state, jax.random.PRNGKey(i + 1))
@@ -29,7 +29,7 @@ def test_termination_is_not_a_truncation_even_at_the_time_limit():
     push = jnp.ones((2, 2))
     flags = []
     for i in range(40):
-        state, result = envs.step(env, state, push, jax.random.PRNGKey(i), episode_length=1000)
+        state, result = envs.step(env, state, push, envs.fresh_states(env, jax.random.PRNGKey(i), 2), 1000)
         flags.append((bool(result.terminated[0]), bool(result.truncated[0])))
         if result.terminated[0]:
             break
@@ -39,8 +39,23 @@ def test_termination_is_not_a_truncation_even_at_the_time_limit():
     state = envs.reset(env, jax.random.PRNGKey(0), 2)
     state = state.replace(steps=jnp.full((2,), 999), inner=state.inner.replace(
         pipeline_state=jnp.full((2, 2), 0.99), obs=jnp.full((2, 2), 0.99)))
-    _, result = envs.step(env, state, push, jax.random.PRNGKey(0), episode_length=1000)
+    _, result = envs.step(env, state, push, state.inner, episode_length=1000)
     assert bool(jnp.all(result.terminated)) and not bool(jnp.any(result.truncated))
+
+
+def test_per_segment_resets_restart_ended_envs_from_the_segments_fresh_states():
+    config = Config(task="toy_balance", num_envs=8, unroll_length=16, num_minibatches=2, episode_length=3,
+                    reset_states="per_segment")
+    trainer = make_train(config)
+    state = trainer.init(jax.random.PRNGKey(0))
+    pool = envs.fresh_states(trainer.env, jax.random.split(state.rollout.key)[0], 8)
+    _, traj = rollout.collect(
+        trainer.env, trainer.network, state.params, state.obs_stats, jnp.zeros(2), state.rollout, unroll_length=16,
+        episode_length=3, gamma=0.99, obs_clip=10.0, normalize_obs=True, reset_states="per_segment")
+    # every episode is cut after 3 steps, so each env restarts at steps 3, 6, ... from its own entry of the pool
+    restarts = traj.obs[3::3]
+    np.testing.assert_allclose(restarts, np.broadcast_to(pool.obs, restarts.shape), rtol=1e-6)
+    assert int(jnp.sum(traj.step.truncated)) == 8 * 5
 
 
 @pytest.mark.parametrize("task", ["swimmer", "inverted_pendulum"])
@@ -49,7 +64,7 @@ def test_mjx_task_steps_with_a_stable_compiled_type(task):
     env = envs.make_env(task)
     state = envs.reset(env, jax.random.PRNGKey(0), 2)
     action = jnp.zeros((2, env.action_size))
-    step = jax.jit(lambda s, k: envs.step(env, s, action, k, episode_length=1000))
+    step = jax.jit(lambda s, k: envs.step(env, s, action, envs.fresh_states(env, k, 2), episode_length=1000))
     next_state, result = step(state, jax.random.PRNGKey(1))
     def types(tree):
         return [(x.dtype, x.shape, x.weak_type) for x in jax.tree.leaves(tree)]
