@@ -9,6 +9,7 @@ that looks like a checkpoint; only committed steps are listed.
 from __future__ import annotations
 
 import os
+import sys
 from typing import Any
 
 import jax
@@ -17,6 +18,17 @@ import orbax.checkpoint as ocp
 from ppn_jax.config import Config, to_dict
 
 CHECKPOINT_DIR = "checkpoints"
+_ABANDONED_READ = "_read_array_index_and_device_put"
+
+
+def _hide_abandoned_reads(unraisable, previous=sys.unraisablehook) -> None:
+    """A restore that fails on one damaged array leaves orbax's concurrent reads of the others behind; Python later
+    prints their errors ("Exception ignored in <coroutine ...>"), which only repeat the CheckpointError reported."""
+    if getattr(unraisable.object, "__qualname__", "") != _ABANDONED_READ:
+        previous(unraisable)
+
+
+sys.unraisablehook = _hide_abandoned_reads
 
 
 class CheckpointError(RuntimeError):

@@ -286,3 +286,38 @@ def test_sigterm_during_set_up_stops_before_training_with_a_resumable_checkpoint
     result = command("--resume", run)
     assert result.returncode == 0, result.stderr[-2000:]
     assert checkpoint.saved_iterations(run) == [36, 40]
+
+
+ABANDONED_READS = """
+import gc
+import ppn_jax.checkpoint
+
+class Suspend:
+    def __await__(self):
+        yield
+
+def dropped(name):
+    async def read():
+        try:
+            await Suspend()
+        finally:
+            raise RuntimeError(name)
+
+    read.__qualname__ = name
+    coroutine = read()
+    coroutine.send(None)
+    del coroutine
+    gc.collect()
+
+dropped("_read_array_index_and_device_put")
+dropped("somebody_elses_coroutine")
+"""
+
+
+def test_errors_of_orbax_reads_abandoned_by_a_failed_restore_are_not_printed():
+    """Python reports an exception raised while a dropped coroutine closes; orbax's leftover array reads after a
+    failed restore are hidden (the CheckpointError already said it), any other coroutine's are still shown."""
+    result = subprocess.run([sys.executable, "-c", ABANDONED_READS], capture_output=True, text=True, cwd=ROOT,
+                            timeout=120)
+    assert result.returncode == 0, result.stderr[-2000:]
+    assert "somebody_elses_coroutine" in result.stderr and "_read_array_index_and_device_put" not in result.stderr
