@@ -28,7 +28,10 @@ def _hide_abandoned_reads(unraisable, previous=sys.unraisablehook) -> None:
         previous(unraisable)
 
 
-sys.unraisablehook = _hide_abandoned_reads
+def hide_abandoned_reads() -> None:
+    """From now on, let Python drop the errors of orbax reads abandoned by a failed restore (see above)."""
+    if sys.unraisablehook is not _hide_abandoned_reads:
+        sys.unraisablehook = _hide_abandoned_reads
 
 
 class CheckpointError(RuntimeError):
@@ -140,14 +143,16 @@ def latest_iteration(run_dir: str) -> int:
     return steps[-1]
 
 
-def _read(run_dir: str, iteration: int, read):
+def _read(run_dir: str, iteration: int, read, failure: str = "cannot be read"):
     """read(manager) on a read-only manager; a damaged checkpoint becomes one CheckpointError sentence."""
     manager = _manager(run_dir, None, read_only=True)
     try:
         return read(manager)
     except Exception as e:  # orbax raises many kinds for damaged files
+        hide_abandoned_reads()
+        detail = f": {str(e).splitlines()[0][:160]}" if str(e) else ""
         raise CheckpointError(
-            f"checkpoint {iteration} in {checkpoint_dir(run_dir)} cannot be read ({type(e).__name__}); "
+            f"checkpoint {iteration} in {checkpoint_dir(run_dir)} {failure} ({type(e).__name__}{detail}); "
             "it may be truncated or corrupt."
         ) from None
     finally:
@@ -186,20 +191,12 @@ def restore_flat(run_dir: str, iteration: int) -> dict[str, Any]:
 
 def restore_state(run_dir: str, iteration: int, abstract_state):
     """The state of a checkpoint, in the structure of `abstract_state` (from jax.eval_shape). Reads only."""
-    manager = _manager(run_dir, None, read_only=True)
-    try:
-        flat = manager.restore(
-            iteration, args=ocp.args.Composite(state=ocp.args.StandardRestore(flatten(abstract_state)))
-        ).state
-        state = unflatten(flat, abstract_state)
-    except Exception as e:
-        detail = str(e).splitlines()[0][:160] if str(e) else ""
-        raise CheckpointError(
-            f"checkpoint {iteration} in {checkpoint_dir(run_dir)} cannot be restored ({type(e).__name__}: "
-            f"{detail}); it may be truncated or corrupt."
-        ) from None
-    finally:
-        manager.close()
+
+    def read(manager):
+        target = ocp.args.StandardRestore(flatten(abstract_state))
+        return unflatten(manager.restore(iteration, args=ocp.args.Composite(state=target)).state, abstract_state)
+
+    state = _read(run_dir, iteration, read, failure="cannot be restored")
     for a, b in zip(jax.tree.leaves(state), jax.tree.leaves(abstract_state), strict=True):
         if a.shape != b.shape or a.dtype != b.dtype:
             raise CheckpointError(f"checkpoint {iteration} in {run_dir} does not match this run's shapes.")

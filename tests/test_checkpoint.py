@@ -290,7 +290,8 @@ def test_sigterm_during_set_up_stops_before_training_with_a_resumable_checkpoint
 
 ABANDONED_READS = """
 import gc
-import ppn_jax.checkpoint
+from ppn_jax import checkpoint
+checkpoint.hide_abandoned_reads()  # what a failed restore does
 
 class Suspend:
     def __await__(self):
