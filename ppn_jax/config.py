@@ -108,6 +108,10 @@ class Config:
         "grounded", "variant", "PPN clipping scheme: 'grounded', 'ungrounded' or 'none' (heads unclipped)."
     )
     regression_loss: str = _field("huber", "static", "Value and reward loss h: 'huber' (delta 1) or 'squared' (d^2/2).")
+    unroll_depth: bool = _field(
+        False, "static", "Unroll the loss's depth rollout (a lax.scan over the transition) into straight-line code: "
+        "no device loop per minibatch step, at a compile time that grows with the depth. Results do not change."
+    )
 
     # --- optimisation ---------------------------------------------------------------------------------------
     learning_rate: float = _field(3e-4, "traced", "Adam learning rate at the start of the run.")

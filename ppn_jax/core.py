@@ -43,8 +43,11 @@ def core_step(net: Network, params, state: jax.Array, action: jax.Array) -> Core
     )
 
 
-def rollout_states(net: Network, params, s0: jax.Array, actions: jax.Array, num_states: int) -> jax.Array:
-    """s^0..s^{S-1} from s0 [B, Y] along actions [B, >= S-1, A]; returns [B, S, Y]. One lax.scan over depth."""
+def rollout_states(
+    net: Network, params, s0: jax.Array, actions: jax.Array, num_states: int, unroll: bool = False
+) -> jax.Array:
+    """s^0..s^{S-1} from s0 [B, Y] along actions [B, >= S-1, A]; returns [B, S, Y]. One lax.scan over depth,
+    unrolled into straight-line code when `unroll` (no loop on the device; compile time grows with S)."""
     assert actions.shape[0] == s0.shape[0] and actions.shape[1] >= num_states - 1, (s0.shape, actions.shape)
     if num_states == 1:
         return s0[:, None]
@@ -54,15 +57,16 @@ def rollout_states(net: Network, params, s0: jax.Array, actions: jax.Array, num_
         return next_state, next_state
 
     depth_major_actions = jnp.swapaxes(actions[:, : num_states - 1], 0, 1)
-    _, later = jax.lax.scan(transition, s0, depth_major_actions)  # [S-1, B, Y]
+    _, later = jax.lax.scan(transition, s0, depth_major_actions, unroll=unroll)  # [S-1, B, Y]
     return jnp.concatenate([s0[:, None], jnp.swapaxes(later, 0, 1)], axis=1)
 
 
 def predict(
-    net: Network, params, obs: jax.Array, actions: jax.Array, num_states: int, with_reward: bool
+    net: Network, params, obs: jax.Array, actions: jax.Array, num_states: int, with_reward: bool,
+    unroll: bool = False,
 ) -> Predictions:
     """Encode obs [B, O], roll out along actions [B, S, A], and evaluate the heads on every state."""
-    states = rollout_states(net, params, net.encode(params, obs), actions, num_states)
+    states = rollout_states(net, params, net.encode(params, obs), actions, num_states, unroll)
     return Predictions(
         states=states,
         mean=net.policy_mean(params, states),

@@ -45,6 +45,7 @@ class LossSettings(NamedTuple):
     num_states: int  # S: depths the windows and the rollout cover
     use_reward: bool  # evaluate the reward head (False when no agent of the program has d_r > 0)
     regression: str  # 'huber' or 'squared'
+    unroll_depth: bool = False  # unroll the depth rollout's scan (config.unroll_depth)
 
 
 class LossParams(NamedTuple):
@@ -152,7 +153,9 @@ def ppn_loss(
     """
     B, S = batch.mask.shape
     assert batch.actions.shape[:2] == (B, S) and settings.num_states == S, (batch.actions.shape, settings)
-    pred = core.predict(net, params["net"], batch.obs, batch.actions, settings.num_states, settings.use_reward)
+    pred = core.predict(
+        net, params["net"], batch.obs, batch.actions, settings.num_states, settings.use_reward, settings.unroll_depth
+    )
     log_std = jnp.broadcast_to(params.get("log_std", scheduled_log_std), pred.mean.shape[-1:])
 
     logp = distribution.log_prob(batch.actions, pred.mean, log_std)  # [B, S]

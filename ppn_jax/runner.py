@@ -23,7 +23,7 @@ from ppn_jax.trainer import Trainer, make_train
 
 # Fields a resumed run may change: none of them changes the compiled shapes or the algorithm.
 RESUMABLE_FIELDS = ("total_steps", "progress", "tensorboard", "eval_episodes", "checkpoint_every",
-                    "keep_checkpoints", "parallel", "num_devices")
+                    "keep_checkpoints", "parallel", "num_devices", "unroll_depth")
 
 
 class RunInterrupted(Exception):

@@ -90,7 +90,7 @@ def make_train(config: Config, shared_with: tuple[Config, ...] = ()) -> Trainer:
     net = make_network(config.network, action_size, config.hidden_size)
     optimizer = optax.scale_by_adam(eps=1e-5)
     num_states, use_reward = shape.num_states, shape.use_reward
-    settings = losses.LossSettings(num_states, use_reward, config.regression_loss)
+    settings = losses.LossSettings(num_states, use_reward, config.regression_loss, config.unroll_depth)
     T, E, M = config.unroll_length, config.num_envs, config.num_minibatches
 
     def init(key, hp: HyperParams | None = None) -> TrainState:

@@ -36,3 +36,13 @@ def test_abstract_state_is_unit_length_after_every_transition():
                                  5 * jax.random.normal(k3, (7, 10, 3)), 11)
     assert states.shape == (7, 11, 16)
     np.testing.assert_allclose(np.linalg.norm(np.asarray(states), axis=-1), 1.0, rtol=1e-5)
+
+
+def test_unrolled_depth_rollout_equals_the_scan():
+    net = make_network("ppn", 3, hidden_size=16)
+    k1, k2, k3 = jax.random.split(jax.random.PRNGKey(2), 3)
+    params = net.init(k1, jnp.zeros(6), jnp.zeros(3))
+    s0, actions = net.encode(params, jax.random.normal(k2, (7, 6))), jax.random.normal(k3, (7, 4, 3))
+    scanned = core.rollout_states(net, params, s0, actions, 4)
+    unrolled = core.rollout_states(net, params, s0, actions, 4, unroll=True)
+    np.testing.assert_allclose(unrolled, scanned, rtol=1e-6, atol=1e-7)
