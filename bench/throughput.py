@@ -135,8 +135,8 @@ def main() -> int:
     parser.add_argument("--iterations", type=int, default=5, help="iterations per timed call")
     parser.add_argument("--calls", type=int, default=3, help="timed calls per variant")
     parser.add_argument("--depths", type=int, nargs="+", default=[1, 2, 5, 10])
-    parser.add_argument("--unrolled_depths", type=int, nargs="*", default=[2, 10],
-                        help="PPN depths also timed with unroll_depth (the loss's depth scan as straight-line code)")
+    parser.add_argument("--scanned_depths", type=int, nargs="*", default=[2, 10],
+                        help="PPN depths also timed with unroll_depth false (the loss's depth rollout as a loop)")
     parser.add_argument("--no_brax", action="store_true", help="skip brax's PPO")
     parser.add_argument("--parallel", default="auto", help="our trainer's layout over devices (config field)")
     parser.add_argument("--num_devices", type=int, default=1,
@@ -164,8 +164,8 @@ def main() -> int:
     variants["ppo2_segment_resets"] = functools.partial(ours, base.replace(algo="ppo2", reset_states="per_segment"))
     for d in args.depths:
         variants[f"ppn_d{d}"] = functools.partial(ours, base.replace(algo="ppn", depth=d))
-    for d in args.unrolled_depths:
-        variants[f"ppn_d{d}_unrolled"] = functools.partial(ours, base.replace(algo="ppn", depth=d, unroll_depth=True))
+    for d in args.scanned_depths:
+        variants[f"ppn_d{d}_scanned"] = functools.partial(ours, base.replace(algo="ppn", depth=d, unroll_depth=False))
     start = time.time()
     with concurrent.futures.ThreadPoolExecutor(len(variants)) as pool:
         compiled = dict(zip(variants, pool.map(compile_variant, variants.values()), strict=True))
@@ -182,7 +182,8 @@ def main() -> int:
     result["ppo2_1_epoch_sps"] = sps["ppo2_1_epoch"]
     result["ppo2_segment_resets_sps"] = sps["ppo2_segment_resets"]
     result["ppn_sps"] = {str(d): sps[f"ppn_d{d}"] for d in args.depths}
-    result["ppn_unrolled_sps"] = {str(d): sps[f"ppn_d{d}_unrolled"] for d in args.unrolled_depths}
+    result["ppn_unroll_depth"] = base.unroll_depth  # what ppn_sps ran with
+    result["ppn_scanned_sps"] = {str(d): sps[f"ppn_d{d}_scanned"] for d in args.scanned_depths}
     result["brax_ppo_sps"] = None
     result["peak_gpu_mem_bytes"] = peak_memory()
     os.makedirs(args.out, exist_ok=True)
@@ -208,8 +209,8 @@ def main() -> int:
             ("ppo2, 1 epoch", result["ppo2_1_epoch_sps"], result["compile_s"]["ppo2_1_epoch"]),
             ("ppo2, seg. resets", result["ppo2_segment_resets_sps"], result["compile_s"]["ppo2_segment_resets"])]
     rows += [(f"ppn d={d}", sps, result["compile_s"][f"ppn_d{d}"]) for d, sps in result["ppn_sps"].items()]
-    rows += [(f"ppn d={d} unrolled", sps, result["compile_s"][f"ppn_d{d}_unrolled"])
-             for d, sps in result["ppn_unrolled_sps"].items()]
+    rows += [(f"ppn d={d} scanned", sps, result["compile_s"][f"ppn_d{d}_scanned"])
+             for d, sps in result["ppn_scanned_sps"].items()]
     print(f"\n{result['device_kind']}, jax {jax.__version__}, {args.task}, {args.setting}: {num_envs} envs x "
           f"{args.unroll_length} steps, {seeds} seeds; wrote {path}")
     print(f"{'variant':<18} {'SPS':>12} {'/ raw':>7} {'/ ppo2':>7} {'/ brax':>7} {'compile s':>10}")

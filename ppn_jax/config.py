@@ -109,8 +109,9 @@ class Config:
     )
     regression_loss: str = _field("huber", "static", "Value and reward loss h: 'huber' (delta 1) or 'squared' (d^2/2).")
     unroll_depth: bool = _field(
-        False, "static", "Unroll the loss's depth rollout (a lax.scan over the transition) into straight-line code: "
-        "no device loop per minibatch step, at a compile time that grows with the depth. Results do not change."
+        True, "static", "Unroll the loss's depth rollout (a lax.scan over the transition) into straight-line code: no "
+        "device loop in every minibatch step (faster on a GPU; compile time measured flat up to depth 10). Results "
+        "do not change beyond float rounding."
     )
 
     # --- optimisation ---------------------------------------------------------------------------------------
