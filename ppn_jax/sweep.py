@@ -17,6 +17,9 @@ With `ablation`, every finished run's final policies are also evaluated in each 
 plan length d = the run's d_pi) and the result holds `ablation: {mode: {seed: mean return}}`.
 A finished run (its result file exists) is skipped; an unfinished one resumes from its newest checkpoint (with the
 env states it saved, so nothing is re-initialised); `--minutes` stops the sweep in time, saving a checkpoint.
+To carry a stopped sweep to another machine whose transfers limit file sizes, `--pack DIR` writes the unfinished
+runs' directories, each with its newest checkpoint only, as a tar split into parts of at most `--part_mib` MiB, and
+`--unpack DIR` on the other machine restores them before the sweep runs.
 Runs of one task that differ only in algorithm, depths, clipping or traced fields (PPO2, PPN d=1 and PPN d=2 of
 the baseline comparison) train side by side in one compiled program: each keeps its own run directory and result,
 and the program costs little more than its deepest run alone while the simulator is latency-bound.
@@ -25,9 +28,12 @@ and the program costs little more than its deepest run alone while the simulator
 from __future__ import annotations
 
 import argparse
+import glob
 import json
 import os
+import shutil
 import sys
+import tarfile
 import time
 from typing import Any
 
@@ -194,11 +200,62 @@ def run_sweep(spec: dict[str, Any], configs: list[Config], minutes: float | None
     return {c.run_name: status.get(c.run_name, "not started") for c in configs}
 
 
+def pack(spec: dict[str, Any], configs: list[Config], out_dir: str, part_bytes: int) -> list[str]:
+    """Tar the unfinished runs of `configs` (relative to the sweep's run folder), leaving out every checkpoint but
+    the newest, and split it into files `<name>.tar.partNNN` of at most part_bytes; returns their paths."""
+    sweep_dir = os.path.join(spec["runs_dir"], spec["name"])
+    unfinished = [(c.run_name, os.path.join(sweep_dir, c.run_name)) for c in configs
+                  if not os.path.exists(result_path(spec, c))]
+    unfinished = [(name, d) for name, d in unfinished if checkpoint.saved_iterations(d)]
+    if not unfinished:
+        return []
+    os.makedirs(out_dir, exist_ok=True)
+    whole = os.path.join(out_dir, f"{spec['name']}.tar")
+    with tarfile.open(whole, "w") as tar:
+        for name, run_dir in unfinished:
+            older = {f"{name}/{checkpoint.CHECKPOINT_DIR}/{i}" for i in checkpoint.saved_iterations(run_dir)[:-1]}
+            tar.add(run_dir, arcname=name, filter=lambda info, older=older: None if info.name in older else info)
+    parts = []
+    with open(whole, "rb") as f:
+        while chunk := f.read(part_bytes):
+            parts.append(f"{whole}.part{len(parts):03d}")
+            with open(parts[-1], "wb") as part:
+                part.write(chunk)
+    os.remove(whole)
+    return parts
+
+
+def unpack(spec: dict[str, Any], in_dir: str) -> list[str]:
+    """Join the parts that `pack` wrote into in_dir and extract them into the sweep's run folder (replacing the run
+    directories they hold); returns the run names restored."""
+    parts = sorted(glob.glob(os.path.join(in_dir, f"{spec['name']}.tar.part[0-9][0-9][0-9]")))
+    if not parts:
+        raise ConfigError(f"{in_dir} holds no parts of sweep {spec['name']} (files {spec['name']}.tar.partNNN).")
+    sweep_dir = os.path.join(spec["runs_dir"], spec["name"])
+    whole = os.path.join(sweep_dir, f".{spec['name']}.tar")
+    os.makedirs(sweep_dir, exist_ok=True)
+    with open(whole, "wb") as f:
+        for part in parts:
+            with open(part, "rb") as p:
+                shutil.copyfileobj(p, f)
+    with tarfile.open(whole) as tar:
+        names = sorted({m.name.split("/")[0] for m in tar.getmembers()})
+        for name in names:
+            shutil.rmtree(os.path.join(sweep_dir, name), ignore_errors=True)
+        tar.extractall(sweep_dir, filter="data")
+    os.remove(whole)
+    return names
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="python -m ppn_jax.sweep", description="Run or continue a sweep.")
     parser.add_argument("spec")
     parser.add_argument("--minutes", type=float, default=None, help="stop (with a checkpoint) after this long")
     parser.add_argument("--only", nargs="+", default=None, help="run only these run names")
+    parser.add_argument("--unpack", default=None, metavar="DIR", help="first restore the runs packed into DIR")
+    parser.add_argument("--pack", default=None, metavar="DIR",
+                        help="then pack the unfinished runs into DIR (newest checkpoint only, split into parts)")
+    parser.add_argument("--part_mib", type=float, default=15.0, help="largest part --pack writes, in MiB")
     args = parser.parse_args(argv)
     try:
         spec, configs = load_spec(args.spec)
@@ -212,9 +269,19 @@ def main(argv: list[str] | None = None) -> int:
             return 2
         configs = [c for c in configs if c.run_name in args.only]
     checkpoint.quiet_logs()
+    if args.unpack:
+        try:
+            print(f"unpacked {', '.join(unpack(spec, args.unpack))} from {args.unpack}", file=sys.stderr)
+        except ConfigError as e:
+            print(f"error: {e}", file=sys.stderr)
+            return 2
     status = run_sweep(spec, configs, args.minutes)
     for name, state in status.items():
         print(f"{name:<40} {state}")
+    if args.pack:
+        parts = pack(spec, configs, args.pack, int(args.part_mib * 2**20))
+        print(f"packed the unfinished runs into {args.pack}: {', '.join(map(os.path.basename, parts)) or 'none'}",
+              file=sys.stderr)
     return 0
 
 
