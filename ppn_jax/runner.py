@@ -31,7 +31,11 @@ class RunInterrupted(Exception):
 
 
 class NonFiniteError(Exception):
-    """A loss or a parameter became NaN or infinite."""
+    """A loss or a parameter of the run in `run_dir` became NaN or infinite."""
+
+    def __init__(self, message: str, run_dir: str):
+        super().__init__(message)
+        self.run_dir = run_dir
 
 
 class _StopOnSignal:
@@ -255,8 +259,10 @@ def _check_finite(metrics, first_iteration: int, first_seed: int, run_dir: str) 
     seed_index = int(np.argmax(bad[:, step]))
     kept = checkpoint.saved_iterations(run_dir)
     raise NonFiniteError(
-        f"non-finite loss or parameters at iteration {first_iteration + step + 1}, seed {first_seed + seed_index}; "
-        "stopped without saving" + (f"; the last good checkpoint is iteration {kept[-1]}." if kept else ".")
+        f"{run_dir}: non-finite loss or parameters at iteration {first_iteration + step + 1}, seed "
+        f"{first_seed + seed_index}; stopped without saving"
+        + (f"; the last good checkpoint is iteration {kept[-1]}." if kept else "."),
+        run_dir,
     )
 
 

@@ -168,22 +168,31 @@ def program_groups(configs: list[Config], share_programs: bool = True) -> list[l
     return list(groups.values())
 
 
+FAILED_MARKER = "FAILED"
+
+
 def run_sweep(spec: dict[str, Any], configs: list[Config], minutes: float | None = None) -> dict[str, str]:
     """Run every unfinished run, those that can share a program side by side (spec `share_programs`, default
-    true); returns {run name: 'skipped' | 'finished' | 'stopped' | 'not started'}."""
-    from ppn_jax.runner import RunInterrupted, train_runs
+    true); returns {run name: 'skipped' | 'finished' | 'stopped' | 'failed' | 'not started'}.
+
+    A run whose loss or parameters go non-finite is marked failed (its directory gets a FAILED file with the reason,
+    and later sweeps skip it until that file is removed); the other runs of its program resume without it."""
+    from ppn_jax.runner import NonFiniteError, RunInterrupted, train_runs
 
     deadline = None if minutes is None else time.time() + 60 * minutes
     status: dict[str, str] = {}
     pending = []
     for config in configs:
+        marker = os.path.join(config.run_dir, config.run_name, FAILED_MARKER)
         if os.path.exists(result_path(spec, config)):
             status[config.run_name] = "skipped"
+        elif os.path.exists(marker):
+            status[config.run_name] = "failed"
+            print(f"sweep {spec['name']}: {config.run_name} failed before, skipped (see {marker})", file=sys.stderr)
         else:
             pending.append(config)
-    for group in program_groups(pending, spec.get("share_programs", True)):
-        if deadline is not None and time.time() > deadline:
-            break
+    while pending and (deadline is None or time.time() <= deadline):
+        group = program_groups(pending, spec.get("share_programs", True))[0]
         run_dirs = [os.path.join(c.run_dir, c.run_name) for c in group]
         resume = [d if checkpoint.saved_iterations(d) else None for d in run_dirs]
         names = [f"{c.run_name} ({'resuming' if r else 'starting'})" for c, r in zip(group, resume, strict=True)]
@@ -194,9 +203,18 @@ def run_sweep(spec: dict[str, Any], configs: list[Config], minutes: float | None
             print(e, file=sys.stderr)
             status.update({c.run_name: "stopped" for c in group})
             break
+        except NonFiniteError as e:
+            print(e, file=sys.stderr)
+            with open(os.path.join(e.run_dir, FAILED_MARKER), "w") as f:
+                f.write(f"{e}\n")
+            failed = group[[os.path.abspath(d) for d in run_dirs].index(os.path.abspath(e.run_dir))]
+            status[failed.run_name] = "failed"
+            pending.remove(failed)
+            continue
         for config, summary in zip(group, summaries, strict=True):
             write_result(spec, config, summary)
             status[config.run_name] = "finished"
+            pending.remove(config)
     return {c.run_name: status.get(c.run_name, "not started") for c in configs}
 
 

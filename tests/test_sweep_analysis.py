@@ -62,6 +62,21 @@ def test_sweep_stops_in_time_resumes_and_skips_finished_runs(tmp_path):
     assert sweep.run_sweep(spec, configs) == {"toy_balance_ppo2": "skipped", "toy_balance_ppn_d2": "skipped"}
 
 
+def test_a_diverging_run_fails_alone_and_its_program_mates_go_on(tmp_path):
+    spec = {"name": "nan", "results": str(tmp_path / "results"), "runs_dir": str(tmp_path / "runs"),
+            "common": {"total_steps": 16 * 32 * 4, "seeds": 1, "num_envs": 16, "num_minibatches": 4,
+                       "episode_length": 100, "iterations_per_chunk": 2},
+            "tasks": ["toy_balance"], "variants": [{"algo": "ppo2"}, {"algo": "ppn", "depth": 1, "alpha_v": 1e38}]}
+    path = tmp_path / "spec.yaml"
+    path.write_text(yaml.safe_dump(spec))
+    spec, configs = sweep.load_spec(str(path))
+    assert sweep.run_sweep(spec, configs) == {"toy_balance_ppo2": "finished", "toy_balance_ppn_d1": "failed"}
+    marker = os.path.join(configs[1].run_dir, configs[1].run_name, sweep.FAILED_MARKER)
+    with open(marker) as f:
+        assert "toy_balance_ppn_d1: non-finite loss or parameters at iteration 1, seed 0" in f.read()
+    assert sweep.run_sweep(spec, configs) == {"toy_balance_ppo2": "skipped", "toy_balance_ppn_d1": "failed"}
+
+
 def test_sweep_spec_errors(tmp_path):
     path = tmp_path / "bad.yaml"
     path.write_text("name: x\nvariant: []\n")
