@@ -18,10 +18,12 @@ LOSS_NAMES = {"total": "loss", "policy": "policy_loss", "value": "value_loss", "
 
 
 def make_run_dir(config: Config) -> str:
+    """The directory of a run that starts from scratch; metrics an earlier attempt left there are dropped."""
     name = config.run_name or f"{config.task}_{config.algo}_{time.strftime('%Y%m%d-%H%M%S')}"
     path = os.path.join(config.run_dir, name)
     os.makedirs(path, exist_ok=True)
     save_yaml(config, os.path.join(path, "config.yaml"))
+    truncate_metrics(path, 0)
     return path
 
 

@@ -10,7 +10,7 @@ import pytest
 import yaml
 from scipy import stats
 
-from ppn_jax import analysis, checkpoint, sweep
+from ppn_jax import analysis, checkpoint, runlog, sweep
 
 
 def write_spec(tmp_path):
@@ -75,6 +75,8 @@ def test_a_diverging_run_fails_alone_and_its_program_mates_go_on(tmp_path):
     with open(marker) as f:
         assert "toy_balance_ppn_d1: non-finite loss or parameters at iteration 1, seed 0" in f.read()
     assert sweep.run_sweep(spec, configs) == {"toy_balance_ppo2": "skipped", "toy_balance_ppn_d1": "failed"}
+    rows = runlog.read_metrics(os.path.join(configs[0].run_dir, configs[0].run_name, "metrics.jsonl"))
+    assert [r["iteration"] for r in rows] == [1, 2, 3, 4]  # the failed attempt's first chunk is not kept twice
 
 
 def test_sweep_spec_errors(tmp_path):
