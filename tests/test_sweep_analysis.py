@@ -141,5 +141,5 @@ def test_analysis_means_stds_cdf_and_plots(tmp_path):
 def test_shipped_sweep_specs_load():
     folder = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), "configs", "sweeps")
     counts = {name: len(sweep.load_spec(os.path.join(folder, name))[1]) for name in sorted(os.listdir(folder))}
-    assert counts == {"baseline.yaml": 24, "baseline_network.yaml": 8, "clipping.yaml": 16, "depth.yaml": 8, "heads.yaml": 4, "ppn_check.yaml": 4,
-                      "smoke.yaml": 3}
+    assert counts == {"baseline.yaml": 24, "baseline_network.yaml": 8, "clipping.yaml": 16, "depth.yaml": 8,
+                      "heads.yaml": 4, "ppn_check.yaml": 4, "smoke.yaml": 3}
