@@ -45,7 +45,7 @@ class LossSettings(NamedTuple):
     num_states: int  # S: depths the windows and the rollout cover
     use_reward: bool  # evaluate the reward head (False when no agent of the program has d_r > 0)
     regression: str  # 'huber' or 'squared'
-    unroll_depth: bool = False  # unroll the depth rollout's scan (config.unroll_depth)
+    unroll_depth: bool = True  # unroll the depth rollout's scan (config.unroll_depth, same default)
 
 
 class LossParams(NamedTuple):

@@ -100,6 +100,11 @@ def load_spec(path: str) -> tuple[dict[str, Any], list[Config]]:
     return spec, configs
 
 
+def run_path(config: Config) -> str:
+    """A sweep run's directory (load_spec puts every run under <runs_dir>/<sweep name>/<run name>)."""
+    return os.path.join(config.run_dir, config.run_name)
+
+
 def result_path(spec: dict[str, Any], config: Config) -> str:
     return os.path.join(spec["results"], spec["name"], f"{config.run_name}.json")
 
@@ -134,7 +139,7 @@ def transition_ablation(run_dir: str, ablation: dict[str, Any]) -> dict[str, dic
 
 
 def write_result(spec: dict[str, Any], config: Config, summary: dict[str, Any]) -> str:
-    run_dir = os.path.join(config.run_dir, config.run_name)
+    run_dir = run_path(config)
     rows = runlog.read_metrics(os.path.join(run_dir, "metrics.jsonl"))
     d_pi, d_v, d_r = config.depths
     result = {
@@ -163,7 +168,7 @@ def program_groups(configs: list[Config], share_programs: bool = True) -> list[l
         return [[c] for c in configs]
     groups: dict[tuple, list[Config]] = {}
     for config in configs:
-        saved = checkpoint.saved_iterations(os.path.join(config.run_dir, config.run_name))
+        saved = checkpoint.saved_iterations(run_path(config))
         groups.setdefault((program_key(config), saved[-1] if saved else 0), []).append(config)
     return list(groups.values())
 
@@ -183,7 +188,7 @@ def run_sweep(spec: dict[str, Any], configs: list[Config], minutes: float | None
     status: dict[str, str] = {}
     pending = []
     for config in configs:
-        marker = os.path.join(config.run_dir, config.run_name, FAILED_MARKER)
+        marker = os.path.join(run_path(config), FAILED_MARKER)
         if os.path.exists(result_path(spec, config)):
             status[config.run_name] = "skipped"
         elif os.path.exists(marker):
@@ -193,7 +198,7 @@ def run_sweep(spec: dict[str, Any], configs: list[Config], minutes: float | None
             pending.append(config)
     while pending and (deadline is None or time.time() <= deadline):
         group = program_groups(pending, spec.get("share_programs", True))[0]
-        run_dirs = [os.path.join(c.run_dir, c.run_name) for c in group]
+        run_dirs = [run_path(c) for c in group]
         resume = [d if checkpoint.saved_iterations(d) else None for d in run_dirs]
         names = [f"{c.run_name} ({'resuming' if r else 'starting'})" for c, r in zip(group, resume, strict=True)]
         print(f"sweep {spec['name']}: {', '.join(names)}", file=sys.stderr)
@@ -221,18 +226,18 @@ def run_sweep(spec: dict[str, Any], configs: list[Config], minutes: float | None
 def pack(spec: dict[str, Any], configs: list[Config], out_dir: str, part_bytes: int) -> list[str]:
     """Tar the unfinished runs of `configs` (relative to the sweep's run folder), leaving out every checkpoint but
     the newest, and split it into files `<name>.tar.partNNN` of at most part_bytes; returns their paths."""
-    sweep_dir = os.path.join(spec["runs_dir"], spec["name"])
-    unfinished = [(c.run_name, os.path.join(sweep_dir, c.run_name)) for c in configs
-                  if not os.path.exists(result_path(spec, c))]
-    unfinished = [(name, d) for name, d in unfinished if checkpoint.saved_iterations(d)]
+    saved = {c.run_name: checkpoint.saved_iterations(run_path(c)) for c in configs
+             if not os.path.exists(result_path(spec, c))}
+    unfinished = [c for c in configs if saved.get(c.run_name)]
     if not unfinished:
         return []
     os.makedirs(out_dir, exist_ok=True)
     whole = os.path.join(out_dir, f"{spec['name']}.tar")
     with tarfile.open(whole, "w") as tar:
-        for name, run_dir in unfinished:
-            older = {f"{name}/{checkpoint.CHECKPOINT_DIR}/{i}" for i in checkpoint.saved_iterations(run_dir)[:-1]}
-            tar.add(run_dir, arcname=name, filter=lambda info, older=older: None if info.name in older else info)
+        for c in unfinished:
+            older = {f"{c.run_name}/{checkpoint.CHECKPOINT_DIR}/{i}" for i in saved[c.run_name][:-1]}
+            tar.add(run_path(c), arcname=c.run_name,
+                    filter=lambda info, older=older: None if info.name in older else info)
     parts = []
     with open(whole, "rb") as f:
         while chunk := f.read(part_bytes):
