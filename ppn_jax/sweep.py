@@ -18,8 +18,8 @@ plan length d = the run's d_pi) and the result holds `ablation: {mode: {seed: me
 A finished run (its result file exists) is skipped; an unfinished one resumes from its newest checkpoint (with the
 env states it saved, so nothing is re-initialised); `--minutes` stops the sweep in time, saving a checkpoint.
 To carry a stopped sweep to another machine whose transfers limit file sizes, `--pack DIR` writes the unfinished
-runs' directories, each with its newest checkpoint only, as a tar split into parts of at most `--part_mib` MiB, and
-`--unpack DIR` on the other machine restores them before the sweep runs.
+runs' directories, each with its newest checkpoint only, as a gzipped tar split into parts of at most `--part_mib`
+MiB, and `--unpack DIR` on the other machine restores them before the sweep runs.
 Runs of one task that differ only in algorithm, depths, clipping or traced fields (PPO2, PPN d=1 and PPN d=2 of
 the baseline comparison) train side by side in one compiled program: each keeps its own run directory and result,
 and the program costs little more than its deepest run alone while the simulator is latency-bound.
@@ -225,15 +225,16 @@ def run_sweep(spec: dict[str, Any], configs: list[Config], minutes: float | None
 
 def pack(spec: dict[str, Any], configs: list[Config], out_dir: str, part_bytes: int) -> list[str]:
     """Tar the unfinished runs of `configs` (relative to the sweep's run folder), leaving out every checkpoint but
-    the newest, and split it into files `<name>.tar.partNNN` of at most part_bytes; returns their paths."""
+    the newest, gzip it (their metrics logs shrink tenfold, checkpoints by a fifth) and split it into files
+    `<name>.tar.gz.partNNN` of at most part_bytes; returns their paths."""
     saved = {c.run_name: checkpoint.saved_iterations(run_path(c)) for c in configs
              if not os.path.exists(result_path(spec, c))}
     unfinished = [c for c in configs if saved.get(c.run_name)]
     if not unfinished:
         return []
     os.makedirs(out_dir, exist_ok=True)
-    whole = os.path.join(out_dir, f"{spec['name']}.tar")
-    with tarfile.open(whole, "w") as tar:
+    whole = os.path.join(out_dir, f"{spec['name']}.tar.gz")
+    with tarfile.open(whole, "w:gz", compresslevel=6) as tar:
         for c in unfinished:
             older = {f"{c.run_name}/{checkpoint.CHECKPOINT_DIR}/{i}" for i in saved[c.run_name][:-1]}
             tar.add(run_path(c), arcname=c.run_name,
@@ -251,17 +252,17 @@ def pack(spec: dict[str, Any], configs: list[Config], out_dir: str, part_bytes: 
 def unpack(spec: dict[str, Any], in_dir: str) -> list[str]:
     """Join the parts that `pack` wrote into in_dir and extract them into the sweep's run folder (replacing the run
     directories they hold); returns the run names restored."""
-    parts = sorted(glob.glob(os.path.join(in_dir, f"{spec['name']}.tar.part[0-9][0-9][0-9]")))
+    parts = sorted(glob.glob(os.path.join(in_dir, f"{spec['name']}.tar.gz.part[0-9][0-9][0-9]")))
     if not parts:
-        raise ConfigError(f"{in_dir} holds no parts of sweep {spec['name']} (files {spec['name']}.tar.partNNN).")
+        raise ConfigError(f"{in_dir} holds no parts of sweep {spec['name']} (files {spec['name']}.tar.gz.partNNN).")
     sweep_dir = os.path.join(spec["runs_dir"], spec["name"])
-    whole = os.path.join(sweep_dir, f".{spec['name']}.tar")
+    whole = os.path.join(sweep_dir, f".{spec['name']}.tar.gz")
     os.makedirs(sweep_dir, exist_ok=True)
     with open(whole, "wb") as f:
         for part in parts:
             with open(part, "rb") as p:
                 shutil.copyfileobj(p, f)
-    with tarfile.open(whole) as tar:
+    with tarfile.open(whole, "r:gz") as tar:
         names = sorted({m.name.split("/")[0] for m in tar.getmembers()})
         for name in names:
             shutil.rmtree(os.path.join(sweep_dir, name), ignore_errors=True)

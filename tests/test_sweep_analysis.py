@@ -38,8 +38,8 @@ def test_sweep_stops_in_time_resumes_and_skips_finished_runs(tmp_path):
 
     # Carried to another machine: newest checkpoint only (a stand-in older one is left out), in small parts.
     os.makedirs(os.path.join(run_dirs[0], checkpoint.CHECKPOINT_DIR, "0", "state"))
-    parts = sweep.pack(spec, configs, str(tmp_path / "out"), part_bytes=256 * 1024)
-    assert len(parts) > 1 and all(os.path.getsize(p) <= 256 * 1024 for p in parts)
+    parts = sweep.pack(spec, configs, str(tmp_path / "out"), part_bytes=32 * 1024)
+    assert len(parts) > 1 and all(os.path.getsize(p) <= 32 * 1024 for p in parts)
     shutil.rmtree(os.path.dirname(run_dirs[0]))
     assert sweep.unpack(spec, str(tmp_path / "out")) == ["toy_balance_ppn_d2", "toy_balance_ppo2"]
     assert not os.path.exists(os.path.join(run_dirs[0], checkpoint.CHECKPOINT_DIR, "0"))
