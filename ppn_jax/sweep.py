@@ -225,7 +225,7 @@ def run_sweep(spec: dict[str, Any], configs: list[Config], minutes: float | None
 
 def pack(spec: dict[str, Any], configs: list[Config], out_dir: str, part_bytes: int) -> list[str]:
     """Tar the unfinished runs of `configs` (relative to the sweep's run folder), leaving out every checkpoint but
-    the newest, gzip it (their metrics logs shrink tenfold, checkpoints by a fifth) and split it into files
+    the newest, gzip it (the JSON metrics logs shrink fivefold; checkpoints hardly) and split it into files
     `<name>.tar.gz.partNNN` of at most part_bytes; returns their paths."""
     saved = {c.run_name: checkpoint.saved_iterations(run_path(c)) for c in configs
              if not os.path.exists(result_path(spec, c))}
