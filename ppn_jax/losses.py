@@ -92,11 +92,19 @@ def regression_loss(error: jax.Array, kind: str) -> jax.Array:
     return 0.5 * jnp.square(quadratic) + (abs_error - quadratic)
 
 
+# The ungrounded scheme weights both branches by pi_ref / pi_old, the old policy at a predicted state over the old
+# policy at the real one, which no clip bounds: where the two disagree strongly it overflows float32 and the update
+# turns non-finite (seen on inverted_double_pendulum). Its log is capped here; e^20 still lets such a sample dominate
+# the (norm-clipped) gradient. Grounded and unclipped pass pi_ref = pi_old, a weight of exactly 1: unchanged.
+MAX_LOG_WEIGHT = 20.0
+
+
 def clipped_surrogate(logp, logp_old, logp_ref, advantages, eps):
     """max(-ratio A, -ratio_clip A) and whether the clipped branch was selected; elementwise."""
-    ratio = jnp.exp(logp - logp_old)
     ref_ratio = jnp.exp(logp - logp_ref)
-    ratio_clip = jnp.clip(ref_ratio, 1.0 - eps, 1.0 + eps) * jnp.exp(logp_ref - logp_old)
+    weight = jnp.exp(jnp.minimum(logp_ref - logp_old, MAX_LOG_WEIGHT))
+    ratio = ref_ratio * weight
+    ratio_clip = jnp.clip(ref_ratio, 1.0 - eps, 1.0 + eps) * weight
     unclipped, clipped = -ratio * advantages, -ratio_clip * advantages
     # Inside the clip range both branches are equal up to rounding: only outside can the clipped one be selected.
     selected = (jnp.abs(ref_ratio - 1.0) > eps) & (clipped > unclipped)

@@ -63,6 +63,23 @@ def test_ppn_loss_matches_numpy_reference(depths, clip_heads, regression):
     assert metrics.policy.shape == (num_states,)
 
 
+def test_ungrounded_weight_is_capped_and_grounded_terms_are_untouched():
+    """pi_ref / pi_old far beyond float32 (log 200) gives finite terms and gradients; with pi_ref = pi_old the
+    surrogate is PPO's clipped one, bit for bit."""
+    logp = jnp.array([-1.0, 0.5, -0.2])
+    logp_old, adv = jnp.array([-1.1, 0.3, 0.1]), jnp.array([1.0, -2.0, -0.5])
+
+    def surrogate(lp, ref):
+        return losses.clipped_surrogate(lp, logp_old, ref, adv, 0.2)[0]
+
+    huge_ref = logp_old + 200.0
+    assert bool(jnp.all(jnp.isfinite(surrogate(logp, huge_ref))))
+    assert bool(jnp.all(jnp.isfinite(jax.grad(lambda lp: jnp.sum(surrogate(lp, huge_ref)))(logp))))
+    ratio = jnp.exp(logp - logp_old)
+    ppo = jnp.maximum(-ratio * adv, -jnp.clip(ratio, 0.8, 1.2) * adv)
+    np.testing.assert_array_equal(np.asarray(surrogate(logp, logp_old)), np.asarray(ppo))
+
+
 def ppo2_loss(params, net, obs, actions, advantages, returns, logp_old, value_old, log_std, eps, vf_coef):
     """PPO2 as OpenAI baselines writes it (clipped ratio, clipped value, 0.5 * squared error), in JAX."""
     s = net.encode(params["net"], obs)
