@@ -93,9 +93,10 @@ def regression_loss(error: jax.Array, kind: str) -> jax.Array:
 
 
 # The ungrounded scheme weights both branches by pi_ref / pi_old, the old policy at a predicted state over the old
-# policy at the real one, which no clip bounds: where the two disagree strongly it overflows float32 and the update
-# turns non-finite (seen on inverted_double_pendulum). Its log is capped here; e^20 still lets such a sample dominate
-# the (norm-clipped) gradient. Grounded and unclipped pass pi_ref = pi_old, a weight of exactly 1: unchanged.
+# policy at the real one, which no clip bounds: where the two disagree strongly it overflows float32 (the likely
+# cause of a non-finite update seen on inverted_double_pendulum). Its log is capped here; e^20 still lets such a
+# sample dominate the (norm-clipped) gradient. Grounded and unclipped pass pi_ref = pi_old, a weight of exactly 1:
+# unchanged.
 MAX_LOG_WEIGHT = 20.0
 
 
