@@ -1,8 +1,6 @@
 """Train PPN or PPO2: `python train.py [--config configs/FILE.yaml] [--FIELD VALUE ...]` (see --help)."""
 
-import sys
-
-from ppn_jax.cli import main
+from ppn_jax.cli import exit_with, main
 
 if __name__ == "__main__":
-    sys.exit(main())
+    exit_with(main())

@@ -10,7 +10,8 @@ from __future__ import annotations
 
 import os
 import sys
-from typing import Any
+import threading
+from typing import Any, NoReturn
 
 import jax
 import orbax.checkpoint as ocp
@@ -19,19 +20,40 @@ from ppn_jax.config import Config, to_dict
 
 CHECKPOINT_DIR = "checkpoints"
 _ABANDONED_READ = "_read_array_index_and_device_put"
+_failed_read = False  # set once a restore here has raised
 
 
-def _hide_abandoned_reads(unraisable, previous=sys.unraisablehook) -> None:
-    """A restore that fails on one damaged array leaves orbax's concurrent reads of the others behind; Python later
-    prints their errors ("Exception ignored in <coroutine ...>"), which only repeat the CheckpointError reported."""
-    if getattr(unraisable.object, "__qualname__", "") != _ABANDONED_READ:
-        previous(unraisable)
+def is_abandoned_read(unraisable) -> bool:
+    """Whether an error Python could not raise (sys.unraisablehook's argument) comes from the reads a failed restore
+    left behind: orbax reads the arrays concurrently and, when one fails, drops the others' coroutines (their errors
+    surface as they are collected) and closes its event loop, onto which TensorStore's threads still try to post
+    the reads' results ("Event loop is closed"). Both only repeat the CheckpointError already reported."""
+    if getattr(unraisable.object, "__qualname__", "") == _ABANDONED_READ:
+        return True
+    value = unraisable.exc_value
+    return (threading.current_thread() is not threading.main_thread() and isinstance(value, RuntimeError)
+            and str(value) == "Event loop is closed")
 
 
-def hide_abandoned_reads() -> None:
-    """From now on, let Python drop the errors of orbax reads abandoned by a failed restore (see above)."""
-    if sys.unraisablehook is not _hide_abandoned_reads:
-        sys.unraisablehook = _hide_abandoned_reads
+class _HideAbandonedReads:
+    """An unraisable hook that drops the abandoned reads' errors and passes every other one on."""
+
+    def __init__(self, previous):
+        self.previous = previous
+
+    def __call__(self, unraisable) -> None:
+        if not is_abandoned_read(unraisable):
+            self.previous(unraisable)
+
+
+def exit_command(code: int) -> NoReturn:
+    """End a command with `code`; after a failed restore (see is_abandoned_read and _read) without the interpreter's
+    shutdown, flushing our own output first."""
+    if _failed_read:
+        sys.stdout.flush()
+        sys.stderr.flush()
+        os._exit(code)
+    sys.exit(code)
 
 
 class CheckpointError(RuntimeError):
@@ -145,11 +167,16 @@ def latest_iteration(run_dir: str) -> int:
 
 def _read(run_dir: str, iteration: int, read, failure: str = "cannot be read"):
     """read(manager) on a read-only manager; a damaged checkpoint becomes one CheckpointError sentence."""
+    global _failed_read
     manager = _manager(run_dir, None, read_only=True)
+    previous_hook = sys.unraisablehook
+    sys.unraisablehook = _HideAbandonedReads(previous_hook)  # a failing read leaves the others behind at once
     try:
-        return read(manager)
+        result = read(manager)
     except Exception as e:  # orbax raises many kinds for damaged files
-        hide_abandoned_reads()
+        # Keep the hook, and let exit_command skip the interpreter's shutdown, which would print the rest of the
+        # abandoned reads' errors (never-awaited coroutines, asyncio's "exception was never retrieved").
+        _failed_read = True
         detail = f": {str(e).splitlines()[0][:160]}" if str(e) else ""
         raise CheckpointError(
             f"checkpoint {iteration} in {checkpoint_dir(run_dir)} {failure} ({type(e).__name__}{detail}); "
@@ -157,6 +184,8 @@ def _read(run_dir: str, iteration: int, read, failure: str = "cannot be read"):
         ) from None
     finally:
         manager.close()
+    sys.unraisablehook = previous_hook
+    return result
 
 
 def read_meta(run_dir: str, iteration: int) -> dict[str, Any]:

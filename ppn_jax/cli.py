@@ -11,6 +11,7 @@ from __future__ import annotations
 import argparse
 import json
 import sys
+from typing import NoReturn
 
 from ppn_jax.config import FIELDS, Config, ConfigError, coerce, field_help, field_kind, load_yaml, validate
 
@@ -48,6 +49,15 @@ def parse(argv: list[str] | None = None) -> tuple[Config, str | None]:
         return validate(resume_config(resume_dir, overrides)), resume_dir
     config = load_yaml(config_file) if config_file else Config()
     return validate(config.replace(**overrides)), None
+
+
+def exit_with(code: int) -> NoReturn:
+    """Exit the command; once it has touched checkpoints, the way checkpoint.exit_command says (it skips the
+    interpreter's shutdown after a failed restore), before that plainly, without importing orbax."""
+    checkpoint = sys.modules.get("ppn_jax.checkpoint")
+    if checkpoint is not None:
+        checkpoint.exit_command(code)
+    sys.exit(code)
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -9,7 +9,9 @@ import shutil
 import signal
 import subprocess
 import sys
+import threading
 import time
+import types
 
 import jax
 import numpy as np
@@ -288,37 +290,53 @@ def test_sigterm_during_set_up_stops_before_training_with_a_resumable_checkpoint
     assert checkpoint.saved_iterations(run) == [36, 40]
 
 
-ABANDONED_READS = """
-import gc
+def test_only_the_leftovers_of_a_failed_restore_count_as_abandoned_reads():
+    """Orbax's dropped read coroutines and TensorStore threads posting onto orbax's closed event loop are hidden;
+    the same error from the main thread, or any other coroutine's, is still shown."""
+    def dropped(name):
+        async def read():
+            pass
+        read.__qualname__ = name
+        return read
+
+    def unraisable(obj, error):
+        return types.SimpleNamespace(object=obj, exc_value=error, exc_type=type(error))
+
+    closed = RuntimeError("Event loop is closed")
+    seen = {}
+    worker = threading.Thread(target=lambda: seen.update(
+        closed=checkpoint.is_abandoned_read(unraisable(None, closed)),
+        other=checkpoint.is_abandoned_read(unraisable(None, RuntimeError("something else")))))
+    worker.start()
+    worker.join()
+    assert seen == {"closed": True, "other": False}
+    assert not checkpoint.is_abandoned_read(unraisable(None, closed))  # in the main thread
+    assert checkpoint.is_abandoned_read(unraisable(dropped("_read_array_index_and_device_put"), ValueError()))
+    assert not checkpoint.is_abandoned_read(unraisable(dropped("somebody_elses_coroutine"), ValueError()))
+
+
+AFTER_A_FAILED_READ = """
+import atexit, sys
 from ppn_jax import checkpoint
-checkpoint.hide_abandoned_reads()  # what a failed restore does
-
-class Suspend:
-    def __await__(self):
-        yield
-
-def dropped(name):
-    async def read():
-        try:
-            await Suspend()
-        finally:
-            raise RuntimeError(name)
-
-    read.__qualname__ = name
-    coroutine = read()
-    coroutine.send(None)
-    del coroutine
-    gc.collect()
-
-dropped("_read_array_index_and_device_put")
-dropped("somebody_elses_coroutine")
+atexit.register(print, "interpreter shutdown")  # stands for the abandoned reads' leftover errors
+if sys.argv[1] == "failed":
+    try:
+        checkpoint.read_meta(sys.argv[2], 0)
+    except checkpoint.CheckpointError as e:
+        print(f"error: {e}", file=sys.stderr)
+checkpoint.exit_command(int(sys.argv[3]))
 """
 
 
-def test_errors_of_orbax_reads_abandoned_by_a_failed_restore_are_not_printed():
-    """Python reports an exception raised while a dropped coroutine closes; orbax's leftover array reads after a
-    failed restore are hidden (the CheckpointError already said it), any other coroutine's are still shown."""
-    result = subprocess.run([sys.executable, "-c", ABANDONED_READS], capture_output=True, text=True, cwd=ROOT,
-                            timeout=120)
-    assert result.returncode == 0, result.stderr[-2000:]
-    assert "somebody_elses_coroutine" in result.stderr and "_read_array_index_and_device_put" not in result.stderr
+@pytest.mark.parametrize("case", ["failed", "fine"])
+def test_a_command_exits_without_the_interpreter_shutdown_only_after_a_failed_restore(tmp_path, case):
+    """A failed restore leaves orbax reading the checkpoint's other arrays in its threads; their errors would be
+    printed during the interpreter's shutdown, so exit_command skips it then (and only then), keeping our output."""
+    run = tmp_path / "run"
+    (run / checkpoint.CHECKPOINT_DIR / "0").mkdir(parents=True)  # looks like a checkpoint, holds nothing
+    code = 2 if case == "failed" else 0
+    result = subprocess.run([sys.executable, "-c", AFTER_A_FAILED_READ, case, str(run), str(code)],
+                            capture_output=True, text=True, cwd=ROOT, timeout=120)
+    assert result.returncode == code, result.stderr[-2000:]
+    assert ("interpreter shutdown" in result.stdout) == (case == "fine")
+    assert ("cannot be read" in result.stderr) == (case == "failed")
