@@ -5,20 +5,28 @@ import os
 import subprocess
 import sys
 
+import pytest
 import yaml
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 
 
-def test_train_command_writes_the_run_directory(tmp_path):
+@pytest.fixture(scope="module")
+def hopper_run(tmp_path_factory):
+    """A short 2-seed hopper PPN d=2 run through the command (one MJX compile, shared by the tests below)."""
+    folder = tmp_path_factory.mktemp("command")
     result = subprocess.run(
         [sys.executable, os.path.join(ROOT, "train.py"), "--config", os.path.join(ROOT, "configs/hopper_ppn_d2.yaml"),
          "--total_steps", "4096", "--iterations_per_chunk", "1", "--num_envs", "16", "--num_minibatches", "4",
-         "--seeds", "2", "--seed", "5", "--run_dir", str(tmp_path), "--run_name", "run", "--tensorboard", "true"],
+         "--seeds", "2", "--seed", "5", "--run_dir", str(folder), "--run_name", "run", "--tensorboard", "true"],
         capture_output=True, text=True, timeout=900, cwd=ROOT,
     )
     assert result.returncode == 0, result.stderr[-3000:]
-    run = tmp_path / "run"
+    return folder / "run"
+
+
+def test_train_command_writes_the_run_directory(hopper_run):
+    run = hopper_run
     config = yaml.safe_load((run / "config.yaml").read_text())
     assert config["task"] == "hopper" and config["depth"] == 2 and config["seeds"] == 2
     rows = [json.loads(line) for line in (run / "metrics.jsonl").read_text().splitlines()]
@@ -32,23 +40,17 @@ def test_train_command_writes_the_run_directory(tmp_path):
     assert any(name.startswith("events") for name in os.listdir(run / "tensorboard"))
 
 
-def test_evaluate_with_render_writes_html_and_mp4(tmp_path):
-    """A short hopper run, then the evaluation command with --render (MuJoCo renders through EGL)."""
-    train = subprocess.run(
-        [sys.executable, os.path.join(ROOT, "train.py"), "--config", os.path.join(ROOT, "configs/hopper_ppo2.yaml"),
-         "--total_steps", "1024", "--iterations_per_chunk", "1", "--num_envs", "16", "--num_minibatches", "4",
-         "--run_dir", str(tmp_path), "--run_name", "run", "--progress", "false"],
-        capture_output=True, text=True, timeout=900, cwd=ROOT,
-    )
-    assert train.returncode == 0, train.stderr[-3000:]
-    run = tmp_path / "run"
+def test_evaluate_with_render_writes_html_and_mp4(hopper_run):
+    """The evaluation command with --render on that run (MuJoCo renders through EGL)."""
+    run = hopper_run
     result = subprocess.run([sys.executable, "-m", "ppn_jax.evaluate", str(run), "--episodes", "2", "--render"],
                             capture_output=True, text=True, timeout=900, cwd=ROOT)
     assert result.returncode == 0, result.stderr[-3000:]
-    report = json.loads((run / "eval_mpc_d1.json").read_text())
-    assert report["task"] == "hopper" and len(report["returns_by_seed"]["0"]) == 2
-    html = (run / "episode_seed0.html").read_text()
-    assert "<html" in html.lower() and len(html) > 10_000
-    mp4 = run / "episode_seed0.mp4"
-    assert mp4.exists(), result.stderr[-2000:]
-    assert mp4.read_bytes()[4:8] == b"ftyp"  # an MP4 container
+    report = json.loads((run / "eval_mpc_d2.json").read_text())
+    assert report["task"] == "hopper" and {k: len(v) for k, v in report["returns_by_seed"].items()} == {"5": 2, "6": 2}
+    for seed in (5, 6):
+        html = (run / f"episode_seed{seed}.html").read_text()
+        assert "<html" in html.lower() and len(html) > 10_000
+        mp4 = run / f"episode_seed{seed}.mp4"
+        assert mp4.exists(), result.stderr[-2000:]
+        assert mp4.read_bytes()[4:8] == b"ftyp"  # an MP4 container
