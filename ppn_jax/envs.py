@@ -107,6 +107,12 @@ def make_env(task: str) -> Env:
     raise ValueError(f"unknown task {task!r}")
 
 
+def observation_size(env: Env) -> int:
+    """The length of the task's observation vector, from the reset's abstract shape: brax's `observation_size`
+    property runs a reset op by op, tens of seconds for an MJX task on a CPU."""
+    return jax.eval_shape(env.reset, jax.random.PRNGKey(0)).obs.shape[-1]
+
+
 def _strong(tree):
     """Drop weak types, so a reset state and a stepped state have one type (else jit compiles twice)."""
     return jax.tree.map(lambda x: jax.lax.convert_element_type(x, x.dtype), tree)
@@ -137,6 +143,9 @@ class StepResult:
     finished_length: jax.Array  # length of the episode that ended here, 0 elsewhere
 
 
+# reset and fresh_states are jitted (inlined where they are traced): called eagerly, an MJX reset runs op by op,
+# which on a CPU first compiles every op on its own (about a minute for swimmer).
+@functools.partial(jax.jit, static_argnums=(0, 2))
 def reset(env: Env, key: jax.Array, num_envs: int) -> EnvState:
     inner = fresh_states(env, key, num_envs)
     return EnvState(
@@ -146,6 +155,7 @@ def reset(env: Env, key: jax.Array, num_envs: int) -> EnvState:
     )
 
 
+@functools.partial(jax.jit, static_argnums=(0, 2))
 def fresh_states(env: Env, key: jax.Array, num_envs: int) -> State:
     """New random initial states [E] for the envs whose episodes end (`step`'s `fresh`)."""
     return _strong(jax.vmap(env.reset)(jax.random.split(key, num_envs)))

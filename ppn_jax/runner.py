@@ -91,7 +91,7 @@ def _restore(trainer: Trainer, config: Config, run_dir: str, layout: parallel.Pl
     replicated over the layout's devices (whatever devices it was saved from), one device without a layout."""
     iteration = checkpoint.latest_iteration(run_dir)
     meta = checkpoint.read_meta(run_dir, iteration)
-    checkpoint.check_compatible(meta, config, trainer.env.observation_size, trainer.env.action_size, run_dir)
+    checkpoint.check_compatible(meta, config, trainer.obs_size, trainer.action_size, run_dir)
     abstract = jax.eval_shape(jax.vmap(trainer.init), _seed_keys(config), _seed_hyperparams(config))
     layout = layout or parallel.plan(config.replace(parallel="none"), config.seeds)
     return checkpoint.restore_state(run_dir, iteration, parallel.replicated(layout, abstract)), iteration
@@ -178,7 +178,7 @@ def train_runs(configs: list[Config], resume_dirs: list[str | None] | None = Non
         print(f"compiled in {compile_s:.1f}s; {lead.num_iterations} iterations of {lead.batch_size} steps "
               f"x {num_agents} agents", file=sys.stderr)
 
-        sizes = (trainer.env.observation_size, trainer.env.action_size)
+        sizes = (trainer.obs_size, trainer.action_size)
         members = []
         for k, (config, run_dir) in enumerate(zip(configs, run_dirs, strict=True)):
             members.append(_Member(config, run_dir, slice(bounds[k], bounds[k + 1]), len(configs) == 1))

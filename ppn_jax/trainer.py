@@ -54,6 +54,8 @@ class IterationMetrics:
 class Trainer(NamedTuple):
     config: Config
     env: Any
+    obs_size: int
+    action_size: int
     network: Network
     init: Callable  # (key, hparams=None) -> TrainState
     iteration: Callable  # TrainState -> (TrainState, IterationMetrics)
@@ -86,7 +88,7 @@ def make_train(config: Config, shared_with: tuple[Config, ...] = ()) -> Trainer:
     check_shareable((config, *shared_with))
     shape = program_shape((config, *shared_with))
     env = envs.make_env(config.task)
-    obs_size, action_size = env.observation_size, env.action_size
+    obs_size, action_size = envs.observation_size(env), env.action_size
     net = make_network(config.network, action_size, config.hidden_size)
     optimizer = optax.scale_by_adam(eps=1e-5)
     num_states, use_reward = shape.num_states, shape.use_reward
@@ -239,4 +241,5 @@ def make_train(config: Config, shared_with: tuple[Config, ...] = ()) -> Trainer:
     def train(key, hp: HyperParams | None = None):
         return run(init(key, hp), config.num_iterations)
 
-    return Trainer(config, env, net, init, iteration, train_chunk, train)
+    return Trainer(config=config, env=env, obs_size=obs_size, action_size=action_size, network=net, init=init,
+                   iteration=iteration, train_chunk=train_chunk, train=train)

@@ -70,7 +70,7 @@ def test_mjx_task_steps_with_a_stable_compiled_type(task):
         return [(x.dtype, x.shape, x.weak_type) for x in jax.tree.leaves(tree)]
 
     assert types(state) == types(next_state)
-    assert result.next_obs.shape == (2, env.observation_size)
+    assert result.next_obs.shape == (2, envs.observation_size(env))
     assert np.all(np.isfinite(result.reward))
     if task == "swimmer":
-        assert env.observation_size == 8 and env.action_size == 2
+        assert envs.observation_size(env) == 8 and env.action_size == 2

@@ -58,7 +58,7 @@ def test_mpc_deterministic_plan_is_the_policy_mean():
 def test_run_episodes_counts_only_the_first_episode(mode):
     env = envs.make_env("toy_balance")
     net = make_network("ppn", env.action_size, hidden_size=16)
-    params = net.init(jax.random.PRNGKey(0), jnp.zeros(env.observation_size), jnp.zeros(env.action_size))
+    params = net.init(jax.random.PRNGKey(0), jnp.zeros(envs.observation_size(env)), jnp.zeros(env.action_size))
     results = jax.jit(lambda key: run_episodes(env, net, params, None, jnp.zeros(2), key, mode=mode, depth=3,
                                                num_episodes=6, episode_length=50))(jax.random.PRNGKey(4))
     assert results.returns.shape == (6,)
