@@ -255,7 +255,7 @@ def test_round_trip_of_an_mjx_training_state_with_empty_arrays(tmp_path):
     from ppn_jax import Config
     from ppn_jax.trainer import make_train
 
-    config = Config(task="hopper", num_envs=2, unroll_length=8, num_minibatches=2, seeds=2)
+    config = Config(task="inverted_pendulum", num_envs=2, unroll_length=8, num_minibatches=2, seeds=2)
     trainer = make_train(config)
     keys = jax.vmap(jax.random.PRNGKey)(np.arange(2))
     state = jax.jit(jax.vmap(trainer.init))(keys)
