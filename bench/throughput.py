@@ -71,7 +71,7 @@ def steady_seconds(compiled, arg, calls: int) -> float:
 def raw_simulator(task: str, total_envs: int, steps: int):
     """Build the raw simulator's 100-step scan with random actions over `total_envs` envs."""
     env = envs.make_env(task)
-    state = envs.reset(env, jax.random.PRNGKey(0), total_envs)  # jitted
+    state = envs.reset(env, jax.random.PRNGKey(0), total_envs)
 
     def rollout(state):
         def one_step(state, key):

@@ -315,6 +315,47 @@ def test_only_the_leftovers_of_a_failed_restore_count_as_abandoned_reads():
     assert not checkpoint.is_abandoned_read(unraisable(dropped("somebody_elses_coroutine"), ValueError()))
 
 
+ABANDONED_READS = """
+import gc, sys
+from ppn_jax import checkpoint
+try:
+    checkpoint.read_meta(sys.argv[1], 0)  # a failed restore leaves its hook in place
+except checkpoint.CheckpointError:
+    pass
+
+class Suspend:
+    def __await__(self):
+        yield
+
+def dropped(name):
+    async def read():
+        try:
+            await Suspend()
+        finally:
+            raise RuntimeError(name)
+
+    read.__qualname__ = name
+    coroutine = read()
+    coroutine.send(None)
+    del coroutine
+    gc.collect()
+
+dropped("_read_array_index_and_device_put")
+dropped("somebody_elses_coroutine")
+"""
+
+
+def test_errors_of_orbax_reads_abandoned_by_a_failed_restore_are_not_printed(tmp_path):
+    """Python reports an exception raised while a dropped coroutine closes; after a failed restore orbax's leftover
+    array reads are hidden (the CheckpointError already said it), any other coroutine's are still shown."""
+    run = tmp_path / "run"
+    (run / checkpoint.CHECKPOINT_DIR / "0").mkdir(parents=True)  # looks like a checkpoint, holds nothing
+    result = subprocess.run([sys.executable, "-c", ABANDONED_READS, str(run)], capture_output=True, text=True,
+                            cwd=ROOT, timeout=120)
+    assert result.returncode == 0, result.stderr[-2000:]
+    assert "somebody_elses_coroutine" in result.stderr and "_read_array_index_and_device_put" not in result.stderr
+
+
 AFTER_A_FAILED_READ = """
 import atexit, sys
 from ppn_jax import checkpoint
