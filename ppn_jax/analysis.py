@@ -153,7 +153,10 @@ def plot_experiment(results: list[dict[str, Any]], path: str) -> None:
     fig, axes = plt.subplots(rows, cols, figsize=(4 * cols, 3 * rows), squeeze=False)
     for ax, task in zip(axes.flat, tasks, strict=False):
         for r in sorted((r for r in results if r["task"] == task and r["curves"]), key=variant):
-            grid = np.linspace(0, r["steps"], 100)
+            # From the first step every seed has logged an episode: interpolation would draw that first return flat
+            # back to step 0 (a swimmer episode lasts 1000 steps, so its first point lies at 64K).
+            first = max(c["env_steps"][0] for c in r["curves"].values() if c["env_steps"])
+            grid = np.linspace(first, r["steps"], 100)
             mean, std = mean_curve(r, grid)
             ax.plot(grid, mean, label=variant(r))
             ax.fill_between(grid, mean - std, mean + std, alpha=0.2)

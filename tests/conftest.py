@@ -2,7 +2,8 @@
 
 Many tests run the same small programs again (the toy task's training chunk through a dozen `train.py`
 subprocesses, an MJX task's reset and step); each compiles once and later processes load it. The cache is a fresh
-folder per session, removed at its end, so no test sees another session's programs.
+folder per session, removed at its end, so no test sees another session's programs. pytest-xdist's workers
+inherit the folder from the controller process, which loads this file first.
 """
 
 import atexit
@@ -13,5 +14,9 @@ import tempfile
 if "JAX_COMPILATION_CACHE_DIR" not in os.environ:  # set before jax is imported; subprocesses inherit it
     _cache = tempfile.mkdtemp(prefix="ppn_jax_tests_xla_cache_")
     atexit.register(shutil.rmtree, _cache, ignore_errors=True)
+    # A size limit makes jax lock the folder around each read and write (filelock), so the test workers that
+    # pytest-xdist starts never read an entry another one is still writing.
     os.environ.update(JAX_COMPILATION_CACHE_DIR=_cache, JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS="0",
-                      JAX_PERSISTENT_CACHE_MIN_ENTRY_SIZE_BYTES="0")
+                      JAX_PERSISTENT_CACHE_MIN_ENTRY_SIZE_BYTES="0", JAX_COMPILATION_CACHE_MAX_SIZE=str(16 << 30),
+                      # two workers on one GPU must not each take 75% of its memory up front
+                      XLA_PYTHON_CLIENT_PREALLOCATE="false")
