@@ -134,11 +134,16 @@ def ablation_table(results: list[dict[str, Any]]) -> list[str]:
     return out + [""]
 
 
-def mean_curve(result: dict[str, Any], grid: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Mean and std over seeds of the learning curves, interpolated onto `grid` (env steps)."""
-    curves = [np.interp(grid, c["env_steps"], c["episode_return"]) for c in result["curves"].values() if c["env_steps"]]
-    stacked = np.stack(curves)
-    return stacked.mean(axis=0), stacked.std(axis=0)
+def mean_curve(result: dict[str, Any], points: int = 100) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Grid (env steps) and the mean and std over seeds of the learning curves interpolated onto it, each [points].
+
+    The grid starts where every seed has logged an episode: interpolation would draw that first return flat back to
+    step 0 (a swimmer episode lasts 1000 steps, so its first point lies at 64K).
+    """
+    logged = [c for c in result["curves"].values() if c["env_steps"]]
+    grid = np.linspace(max(c["env_steps"][0] for c in logged), result["steps"], points)
+    stacked = np.stack([np.interp(grid, c["env_steps"], c["episode_return"]) for c in logged])
+    return grid, stacked.mean(axis=0), stacked.std(axis=0)
 
 
 def plot_experiment(results: list[dict[str, Any]], path: str) -> None:
@@ -153,11 +158,7 @@ def plot_experiment(results: list[dict[str, Any]], path: str) -> None:
     fig, axes = plt.subplots(rows, cols, figsize=(4 * cols, 3 * rows), squeeze=False)
     for ax, task in zip(axes.flat, tasks, strict=False):
         for r in sorted((r for r in results if r["task"] == task and r["curves"]), key=variant):
-            # From the first step every seed has logged an episode: interpolation would draw that first return flat
-            # back to step 0 (a swimmer episode lasts 1000 steps, so its first point lies at 64K).
-            first = max(c["env_steps"][0] for c in r["curves"].values() if c["env_steps"])
-            grid = np.linspace(first, r["steps"], 100)
-            mean, std = mean_curve(r, grid)
+            grid, mean, std = mean_curve(r)
             ax.plot(grid, mean, label=variant(r))
             ax.fill_between(grid, mean - std, mean + std, alpha=0.2)
         ax.set_title(task)
