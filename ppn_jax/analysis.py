@@ -155,12 +155,14 @@ def plot_experiment(results: list[dict[str, Any]], path: str) -> None:
     tasks = sorted({r["task"] for r in results})
     cols = min(4, len(tasks))
     rows = -(-len(tasks) // cols)
+    palette = plt.rcParams["axes.prop_cycle"].by_key()["color"]  # one colour per variant across all panels
+    colour = {v: palette[i % len(palette)] for i, v in enumerate(sorted({variant(r) for r in results}))}
     fig, axes = plt.subplots(rows, cols, figsize=(4 * cols, 3 * rows), squeeze=False)
     for ax, task in zip(axes.flat, tasks, strict=False):
         for r in sorted((r for r in results if r["task"] == task and r["curves"]), key=variant):
             grid, mean, std = mean_curve(r)
-            ax.plot(grid, mean, label=variant(r))
-            ax.fill_between(grid, mean - std, mean + std, alpha=0.2)
+            ax.plot(grid, mean, label=variant(r), color=colour[variant(r)])
+            ax.fill_between(grid, mean - std, mean + std, alpha=0.2, color=colour[variant(r)])
         ax.set_title(task)
         ax.set_xlabel("env steps")
         ax.set_ylabel("return")

@@ -14,7 +14,8 @@ resumable, so that a sweep can span many time-limited machine sessions.
     ablation: {modes: [mpc, trajectory, repeat], episodes: 10}   # optional: the transition ablation
 
 With `ablation`, every finished run's final policies are also evaluated in each action-selection mode (sampling,
-plan length d = the run's d_pi) and the result holds `ablation: {mode: {seed: mean return}}`.
+plan length d = the run's d_pi) and the result holds `ablation: {mode: {seed: mean return}}`; a run that finished
+before its spec had `ablation` gets it on the next sweep, if its run directory is at hand.
 A finished run (its result file exists) is skipped; an unfinished one resumes from its newest checkpoint (with the
 env states it saved, so nothing is re-initialised); `--minutes` stops the sweep in time, saving a checkpoint.
 To carry a stopped sweep to another machine whose transfers limit file sizes, `--pack DIR` writes the unfinished
@@ -154,11 +155,33 @@ def write_result(spec: dict[str, Any], config: Config, summary: dict[str, Any]) 
         result["ablation"] = transition_ablation(run_dir, spec["ablation"])
     path = result_path(spec, config)
     os.makedirs(os.path.dirname(path), exist_ok=True)
-    tmp = path + ".tmp"
-    with open(tmp, "w") as f:
-        json.dump(result, f)
-    os.replace(tmp, path)
+    _write_json(path, result)
     return path
+
+
+def add_missing_ablation(spec: dict[str, Any], config: Config) -> bool:
+    """Give a finished run's result the spec's transition ablation if it has none (the spec gained its `ablation`
+    after the run finished), where the run directory with its final checkpoint is at hand; True if added."""
+    path = result_path(spec, config)
+    with open(path) as f:
+        result = json.load(f)
+    run_dir = run_path(config)
+    if "ablation" in result:
+        return False
+    if checkpoint.saved_iterations(run_dir)[-1:] != [config.num_iterations]:
+        print(f"sweep {spec['name']}: {config.run_name} has no ablation and its final checkpoint is not in "
+              f"{run_dir}, so none is added", file=sys.stderr)
+        return False
+    result["ablation"] = transition_ablation(run_dir, spec["ablation"])
+    _write_json(path, result)
+    return True
+
+
+def _write_json(path: str, obj: Any) -> None:
+    tmp = path + ".tmp"  # a result file is whole or absent, even if the process dies mid-write
+    with open(tmp, "w") as f:
+        json.dump(obj, f)
+    os.replace(tmp, path)
 
 
 def program_groups(configs: list[Config], share_programs: bool = True) -> list[list[Config]]:
@@ -191,6 +214,8 @@ def run_sweep(spec: dict[str, Any], configs: list[Config], minutes: float | None
         marker = os.path.join(run_path(config), FAILED_MARKER)
         if os.path.exists(result_path(spec, config)):
             status[config.run_name] = "skipped"
+            if spec.get("ablation") and add_missing_ablation(spec, config):
+                print(f"sweep {spec['name']}: {config.run_name} was finished; added its ablation", file=sys.stderr)
         elif os.path.exists(marker):
             status[config.run_name] = "failed"
             print(f"sweep {spec['name']}: {config.run_name} failed before, skipped (see {marker})", file=sys.stderr)

@@ -61,6 +61,21 @@ def test_sweep_stops_in_time_resumes_and_skips_finished_runs(tmp_path):
 
     assert sweep.run_sweep(spec, configs) == {"toy_balance_ppo2": "skipped", "toy_balance_ppn_d2": "skipped"}
 
+    # A result written before its spec had an ablation gets one from the final checkpoint, if that is at hand.
+    path = sweep.result_path(spec, configs[1])
+    with open(path) as f:
+        result = json.load(f)
+    del result["ablation"]
+    with open(path, "w") as f:
+        json.dump(result, f)
+    assert sweep.run_sweep(spec, configs) == {"toy_balance_ppo2": "skipped", "toy_balance_ppn_d2": "skipped"}
+    with open(path) as f:
+        assert json.load(f)["ablation"] == ablation  # the same evaluation keys, so the same returns
+    shutil.rmtree(run_dirs[1])
+    with open(path, "w") as f:
+        json.dump(result, f)
+    assert not sweep.add_missing_ablation(spec, configs[1])
+
 
 def test_a_diverging_run_fails_alone_and_its_program_mates_go_on(tmp_path):
     spec = {"name": "nan", "results": str(tmp_path / "results"), "runs_dir": str(tmp_path / "runs"),
