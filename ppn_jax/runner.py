@@ -238,6 +238,7 @@ def train_runs(configs: list[Config], resume_dirs: list[str | None] | None = Non
     summaries = []
     for m in members:
         summary = _summary(m.config, m.run_dir, m.rows, compile_s, train_s, steps * m.config.seeds)
+        summary["trained_from_iteration"] = done_iterations  # a resumed run's train_s and sps cover only this part
         if len(members) > 1:
             summary["program_sps"] = round(steps * num_agents / max(train_s, 1e-9), 1)
             summary["shared_program_with"] = [o.run_dir for o in members if o is not m]

@@ -52,6 +52,7 @@ def test_sweep_stops_in_time_resumes_and_skips_finished_runs(tmp_path):
         result = json.load(f)
     assert result["algo"] == "ppo2" and set(result["final_return_by_seed"]) == {"0", "1"}
     assert result["summary"]["shared_program_with"] == [run_dirs[1]]
+    assert result["summary"]["trained_from_iteration"] == 2  # its train_s and sps cover iterations 3..8
     assert len(result["curves"]["0"]["env_steps"]) > 0
     with open(sweep.result_path(spec, configs[1])) as f:
         ablation = json.load(f)["ablation"]
