@@ -165,9 +165,9 @@ def add_missing_ablation(spec: dict[str, Any], config: Config) -> bool:
     path = result_path(spec, config)
     with open(path) as f:
         result = json.load(f)
-    run_dir = run_path(config)
     if "ablation" in result:
         return False
+    run_dir = run_path(config)
     if checkpoint.saved_iterations(run_dir)[-1:] != [config.num_iterations]:
         print(f"sweep {spec['name']}: {config.run_name} has no ablation and its final checkpoint is not in "
               f"{run_dir}, so none is added", file=sys.stderr)
