@@ -105,6 +105,15 @@ def read_metrics(path: str) -> list[dict[str, Any]]:
     return rows
 
 
+def write_json(path: str, obj: Any, indent: int | None = None) -> None:
+    """Write a JSON file that is whole or absent, even if the process dies mid-write (a sweep reads it to decide
+    what is finished)."""
+    tmp = path + ".tmp"
+    with open(tmp, "w") as f:
+        json.dump(obj, f, indent=indent)
+    os.replace(tmp, path)
+
+
 def truncate_metrics(run_dir: str, iterations: int) -> None:
     """Drop the rows after `iterations` (written after the checkpoint a run resumes from); atomic replace."""
     path = os.path.join(run_dir, "metrics.jsonl")

@@ -7,7 +7,6 @@ parameter becomes non-finite (nothing is saved, the last good checkpoint stays, 
 
 from __future__ import annotations
 
-import json
 import os
 import signal
 import sys
@@ -245,8 +244,7 @@ def train_runs(configs: list[Config], resume_dirs: list[str | None] | None = Non
         if m.config.eval_episodes:
             summary.update(evaluate_final(trainer, m.config, m.take(state)))
         if jax.process_index() == 0:
-            with open(os.path.join(m.run_dir, "summary.json"), "w") as f:
-                json.dump(summary, f, indent=2)
+            runlog.write_json(os.path.join(m.run_dir, "summary.json"), summary, indent=2)
         summaries.append(summary)
     return summaries
 

@@ -17,7 +17,9 @@ With `ablation`, every finished run's final policies are also evaluated in each 
 plan length d = the run's d_pi) and the result holds `ablation: {mode: {seed: mean return}}`; a run that finished
 before its spec had `ablation` gets it on the next sweep, if its run directory is at hand.
 A finished run (its result file exists) is skipped; an unfinished one resumes from its newest checkpoint (with the
-env states it saved, so nothing is re-initialised); `--minutes` stops the sweep in time, saving a checkpoint.
+env states it saved, so nothing is re-initialised); `--minutes` stops the sweep in time, saving a checkpoint. A run
+that finished training (final checkpoint and summary.json) but whose result was never written, because the sweep was
+killed in between (during the ablation, say), gets its result from its summary, without training or evaluating again.
 To carry a stopped sweep to another machine whose transfers limit file sizes, `--pack DIR` writes the unfinished
 runs' directories, each with its newest checkpoint only, as a gzipped tar split into parts of at most `--part_mib`
 MiB, and `--unpack DIR` on the other machine restores them before the sweep runs.
@@ -155,8 +157,20 @@ def write_result(spec: dict[str, Any], config: Config, summary: dict[str, Any]) 
         result["ablation"] = transition_ablation(run_dir, spec["ablation"])
     path = result_path(spec, config)
     os.makedirs(os.path.dirname(path), exist_ok=True)
-    _write_json(path, result)
+    runlog.write_json(path, result)
     return path
+
+
+def finished_summary(config: Config) -> dict[str, Any] | None:
+    """The summary.json of a run that finished training to the config's length, or None (unfinished, or finished
+    to a shorter length that the config now extends)."""
+    run_dir = run_path(config)
+    path = os.path.join(run_dir, "summary.json")
+    if not os.path.exists(path) or checkpoint.saved_iterations(run_dir)[-1:] != [config.num_iterations]:
+        return None
+    with open(path) as f:
+        summary = json.load(f)
+    return summary if summary["env_steps"] == config.num_iterations * config.batch_size else None
 
 
 def add_missing_ablation(spec: dict[str, Any], config: Config) -> bool:
@@ -173,15 +187,8 @@ def add_missing_ablation(spec: dict[str, Any], config: Config) -> bool:
               f"{run_dir}, so none is added", file=sys.stderr)
         return False
     result["ablation"] = transition_ablation(run_dir, spec["ablation"])
-    _write_json(path, result)
+    runlog.write_json(path, result)
     return True
-
-
-def _write_json(path: str, obj: Any) -> None:
-    tmp = path + ".tmp"  # a result file is whole or absent, even if the process dies mid-write
-    with open(tmp, "w") as f:
-        json.dump(obj, f)
-    os.replace(tmp, path)
 
 
 def program_groups(configs: list[Config], share_programs: bool = True) -> list[list[Config]]:
@@ -219,6 +226,11 @@ def run_sweep(spec: dict[str, Any], configs: list[Config], minutes: float | None
         elif os.path.exists(marker):
             status[config.run_name] = "failed"
             print(f"sweep {spec['name']}: {config.run_name} failed before, skipped (see {marker})", file=sys.stderr)
+        elif (summary := finished_summary(config)) is not None:
+            print(f"sweep {spec['name']}: {config.run_name} had finished training; writing its result from its "
+                  "summary.json", file=sys.stderr)
+            write_result(spec, config, summary)
+            status[config.run_name] = "finished"
         else:
             pending.append(config)
     while pending and (deadline is None or time.time() <= deadline):

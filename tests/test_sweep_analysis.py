@@ -1,6 +1,7 @@
 """The sweep runner skips finished runs and resumes unfinished ones; the analysis computes the right numbers."""
 
 import csv
+import dataclasses
 import json
 import os
 import shutil
@@ -72,6 +73,18 @@ def test_sweep_stops_in_time_resumes_and_skips_finished_runs(tmp_path):
     assert sweep.run_sweep(spec, configs) == {"toy_balance_ppo2": "skipped", "toy_balance_ppn_d2": "skipped"}
     with open(path) as f:
         assert json.load(f)["ablation"] == ablation  # the same evaluation keys, so the same returns
+    # Killed after training but before its result was written (during the ablation, say): the result comes from
+    # the run's summary.json, with no training or evaluation run again.
+    with open(path) as f:
+        whole = json.load(f)
+    os.remove(path)
+    assert sweep.finished_summary(configs[1]) == whole["summary"]
+    assert sweep.run_sweep(spec, configs) == {"toy_balance_ppo2": "skipped", "toy_balance_ppn_d2": "finished"}
+    with open(path) as f:
+        assert json.load(f) == whole
+    longer = dataclasses.replace(configs[1], total_steps=2 * configs[1].total_steps)
+    assert sweep.finished_summary(longer) is None  # finished to a shorter length than the config asks now
+
     shutil.rmtree(run_dirs[1])
     with open(path, "w") as f:
         json.dump(result, f)
