@@ -19,7 +19,8 @@ before its spec had `ablation` gets it on the next sweep, if its run directory i
 A finished run (its result file exists) is skipped; an unfinished one resumes from its newest checkpoint (with the
 env states it saved, so nothing is re-initialised); `--minutes` stops the sweep in time, saving a checkpoint. A run
 that finished training (final checkpoint and summary.json) but whose result was never written, because the sweep was
-killed in between (during the ablation, say), gets its result from its summary, without training or evaluating again.
+killed in between (during the ablation, say), gets its result from its summary, without training or evaluating again;
+so does one that finished training after the `--minutes` deadline, whose ablation the sweep leaves to the next one.
 To carry a stopped sweep to another machine whose transfers limit file sizes, `--pack DIR` writes the unfinished
 runs' directories, each with its newest checkpoint only, as a gzipped tar split into parts of at most `--part_mib`
 MiB, and `--unpack DIR` on the other machine restores them before the sweep runs.
@@ -215,6 +216,17 @@ def run_sweep(spec: dict[str, Any], configs: list[Config], minutes: float | None
     from ppn_jax.runner import NonFiniteError, RunInterrupted, train_runs
 
     deadline = None if minutes is None else time.time() + 60 * minutes
+
+    def finish(config: Config, summary: dict[str, Any]) -> str:
+        # The ablation evaluates every mode from scratch (minutes on a big task); past the deadline it is left,
+        # with the result, to the next sweep: the run directory holds what it needs, and --pack carries it.
+        if spec.get("ablation") and deadline is not None and time.time() > deadline:
+            print(f"sweep {spec['name']}: {config.run_name} finished training after the deadline; its result and "
+                  "ablation are left to the next sweep", file=sys.stderr)
+            return "stopped"
+        write_result(spec, config, summary)
+        return "finished"
+
     status: dict[str, str] = {}
     pending = []
     for config in configs:
@@ -227,10 +239,9 @@ def run_sweep(spec: dict[str, Any], configs: list[Config], minutes: float | None
             status[config.run_name] = "failed"
             print(f"sweep {spec['name']}: {config.run_name} failed before, skipped (see {marker})", file=sys.stderr)
         elif (summary := finished_summary(config)) is not None:
-            print(f"sweep {spec['name']}: {config.run_name} had finished training; writing its result from its "
+            print(f"sweep {spec['name']}: {config.run_name} had finished training; its result comes from its "
                   "summary.json", file=sys.stderr)
-            write_result(spec, config, summary)
-            status[config.run_name] = "finished"
+            status[config.run_name] = finish(config, summary)
         else:
             pending.append(config)
     while pending and (deadline is None or time.time() <= deadline):
@@ -254,8 +265,7 @@ def run_sweep(spec: dict[str, Any], configs: list[Config], minutes: float | None
             pending.remove(failed)
             continue
         for config, summary in zip(group, summaries, strict=True):
-            write_result(spec, config, summary)
-            status[config.run_name] = "finished"
+            status[config.run_name] = finish(config, summary)
             pending.remove(config)
     return {c.run_name: status.get(c.run_name, "not started") for c in configs}
 

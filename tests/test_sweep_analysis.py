@@ -79,6 +79,8 @@ def test_sweep_stops_in_time_resumes_and_skips_finished_runs(tmp_path):
         whole = json.load(f)
     os.remove(path)
     assert sweep.finished_summary(configs[1]) == whole["summary"]
+    assert sweep.run_sweep(spec, configs, minutes=0) == {"toy_balance_ppo2": "skipped", "toy_balance_ppn_d2": "stopped"}
+    assert not os.path.exists(path)  # past the deadline: the ablation is left to the next sweep
     assert sweep.run_sweep(spec, configs) == {"toy_balance_ppo2": "skipped", "toy_balance_ppn_d2": "finished"}
     with open(path) as f:
         assert json.load(f) == whole
