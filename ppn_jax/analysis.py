@@ -43,8 +43,8 @@ def load_results(folder: str) -> list[dict[str, Any]]:
 def variant(result: dict[str, Any]) -> str:
     if result["algo"] == "ppo2":
         return "PPO2" + (" (baselines net)" if result.get("network") == "baselines" else "")
-    name = f"PPN d={result['depth']}"
-    return name + (f" {result['clipping']}" if result.get("clipping") not in (None, "grounded") else "")
+    suffix = {"ungrounded": " ungrounded", "none": " (value, reward unclipped)"}.get(result.get("clipping"), "")
+    return f"PPN d={result['depth']}{suffix}"
 
 
 def stats(values) -> tuple[float | None, float | None]:

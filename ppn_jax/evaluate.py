@@ -54,9 +54,10 @@ def make_planner(mode: str, net: Network, depth: int, deterministic: bool) -> Ca
 
         def plan(params, obs, log_std, key):
             state, actions = net.encode(params, obs), []
-            for step_key in jax.random.split(key, depth):  # d calls of the core module per real observation
+            for i in range(depth):  # d calls of the core module per real observation
                 mean = net.policy_mean(params, state)
-                action = _draw(step_key, mean, log_std, deterministic)
+                # The first action's key is mpc's and repeat's, so at d = 1 the three modes take the same actions.
+                action = _draw(key if i == 0 else jax.random.fold_in(key, i), mean, log_std, deterministic)
                 state = core.core_step(net, params, state, action).next_state
                 actions.append(action)
             return jnp.stack(actions, axis=1)

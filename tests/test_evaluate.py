@@ -41,8 +41,9 @@ def test_trajectory_calls_the_core_module_d_times_along_its_own_samples():
     assert len(calls) == D and plan.shape == (5, D, ACT)
     # the same plan by hand: sample from the predicted policy, step the core module with that sample
     state = net.encode(params, obs)
-    for i, step_key in enumerate(jax.random.split(key, D)):
+    for i in range(D):
         out = core.core_step(net, params, state, plan[:, i])
+        step_key = key if i == 0 else jax.random.fold_in(key, i)
         expected = out.mean + jax.random.normal(step_key, out.mean.shape)  # std exp(0) = 1
         np.testing.assert_allclose(plan[:, i], expected, rtol=1e-5, atol=1e-6)
         state = out.next_state
@@ -52,6 +53,15 @@ def test_mpc_deterministic_plan_is_the_policy_mean():
     net, params, obs = setup()
     plan = make_planner("mpc", net, 1, deterministic=True)(params, obs, jnp.zeros(ACT), jax.random.PRNGKey(3))
     np.testing.assert_allclose(plan[:, 0], net.policy_mean(params, net.encode(params, obs)), rtol=1e-6)
+
+
+def test_at_depth_one_the_three_modes_take_the_same_actions():
+    net, params, obs = setup()
+    key = jax.random.PRNGKey(5)
+    plans = [make_planner(mode, net, 1, deterministic=False)(params, obs, jnp.zeros(ACT), key)
+             for mode in ("mpc", "trajectory", "repeat")]
+    for plan in plans[1:]:
+        np.testing.assert_allclose(plan, plans[0], rtol=1e-6)
 
 
 @pytest.mark.parametrize("mode", ["mpc", "trajectory", "repeat"])
