@@ -19,6 +19,7 @@ import csv
 import glob
 import json
 import os
+import re
 import sys
 from typing import Any
 
@@ -45,6 +46,15 @@ def variant(result: dict[str, Any]) -> str:
         return "PPO2" + (" (baselines net)" if result.get("network") == "baselines" else "")
     suffix = {"ungrounded": " ungrounded", "none": " (value, reward unclipped)"}.get(result.get("clipping"), "")
     return f"PPN d={result['depth']}{suffix}"
+
+
+def variant_order(label: str) -> list:
+    """Sort key for variant labels with their numbers as numbers (PPN d=2 before PPN d=10)."""
+    return [int(part) if part.isdigit() else part for part in re.split(r"(\d+)", label)]
+
+
+def by_variant(result: dict[str, Any]) -> list:
+    return variant_order(variant(result))
 
 
 def stats(values) -> tuple[float | None, float | None]:
@@ -97,7 +107,7 @@ def tables_markdown(results: list[dict[str, Any]]) -> str:
     out = []
     for experiment in sorted({r["experiment"] for r in rows}):
         chosen = [r for r in rows if r["experiment"] == experiment]
-        variants = sorted({r["variant"] for r in chosen})
+        variants = sorted({r["variant"] for r in chosen}, key=variant_order)
         out += [f"## {experiment}", "", "Final training return (mean +- std over seeds; eval: deterministic).", "",
                 "| task | " + " | ".join(variants) + " |", "| --- |" + " --- |" * len(variants)]
         for task in sorted({r["task"] for r in chosen}):
@@ -113,7 +123,7 @@ def tables_markdown(results: list[dict[str, Any]]) -> str:
                 continue
             out += [f"{task}: a normal fitted to the seeds' final returns, P(return <= x).", "",
                     "| variant | " + " | ".join(f"x = {x}" for x in points) + " |", "| --- |" + " --- |" * len(points)]
-            for r in sorted(cdf_runs, key=variant):
+            for r in sorted(cdf_runs, key=by_variant):
                 values = [v for v in r["final_return_by_seed"].values() if v is not None]
                 out.append(f"| {variant(r)} | " + " | ".join(f"{p:.3f}" for p in normal_cdf(values, points)) + " |")
             out.append("")
@@ -128,7 +138,7 @@ def ablation_table(results: list[dict[str, Any]]) -> list[str]:
     modes = [m for m in ("mpc", "trajectory", "repeat") if any(m in r["ablation"] for r in results)]
     out = ["Transition ablation: return (sampled actions, plan length d = d_pi) by action selection.", "",
            "| task | variant | " + " | ".join(modes) + " |", "| --- | --- |" + " --- |" * len(modes)]
-    for r in sorted(results, key=lambda r: (r["task"], variant(r))):
+    for r in sorted(results, key=lambda r: (r["task"], by_variant(r))):
         cells = [_pm(*stats(r["ablation"][m])) if m in r["ablation"] else "" for m in modes]
         out.append(f"| {r['task']} | {variant(r)} | " + " | ".join(cells) + " |")
     return out + [""]
@@ -156,10 +166,11 @@ def plot_experiment(results: list[dict[str, Any]], path: str) -> None:
     cols = min(4, len(tasks))
     rows = -(-len(tasks) // cols)
     palette = plt.rcParams["axes.prop_cycle"].by_key()["color"]  # one colour per variant across all panels
-    colour = {v: palette[i % len(palette)] for i, v in enumerate(sorted({variant(r) for r in results}))}
+    labels = sorted({variant(r) for r in results}, key=variant_order)
+    colour = {v: palette[i % len(palette)] for i, v in enumerate(labels)}
     fig, axes = plt.subplots(rows, cols, figsize=(4 * cols, 3 * rows), squeeze=False)
     for ax, task in zip(axes.flat, tasks, strict=False):
-        for r in sorted((r for r in results if r["task"] == task and r["curves"]), key=variant):
+        for r in sorted((r for r in results if r["task"] == task and r["curves"]), key=by_variant):
             grid, mean, std = mean_curve(r)
             ax.plot(grid, mean, label=variant(r), color=colour[variant(r)])
             ax.fill_between(grid, mean - std, mean + std, alpha=0.2, color=colour[variant(r)])

@@ -174,3 +174,9 @@ def test_shipped_sweep_specs_load():
     counts = {name: len(sweep.load_spec(os.path.join(folder, name))[1]) for name in sorted(os.listdir(folder))}
     assert counts == {"baseline.yaml": 24, "baseline_network.yaml": 8, "clipping.yaml": 16, "depth.yaml": 8,
                       "heads.yaml": 4, "ppn_check.yaml": 4, "smoke.yaml": 3}
+
+
+def test_variants_sort_with_their_depths_as_numbers():
+    labels = ["PPO2", "PPN d=10", "PPN d=2 ungrounded", "PPN d=2", "PPN d=5"]
+    expected = ["PPN d=2", "PPN d=2 ungrounded", "PPN d=5", "PPN d=10", "PPO2"]
+    assert sorted(labels, key=analysis.variant_order) == expected
