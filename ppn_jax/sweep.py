@@ -162,12 +162,15 @@ def write_result(spec: dict[str, Any], config: Config, summary: dict[str, Any]) 
     return path
 
 
+def has_final_checkpoint(config: Config) -> bool:
+    return checkpoint.saved_iterations(run_path(config))[-1:] == [config.num_iterations]
+
+
 def finished_summary(config: Config) -> dict[str, Any] | None:
     """The summary.json of a run that finished training to the config's length, or None (unfinished, or finished
     to a shorter length that the config now extends)."""
-    run_dir = run_path(config)
-    path = os.path.join(run_dir, "summary.json")
-    if not os.path.exists(path) or checkpoint.saved_iterations(run_dir)[-1:] != [config.num_iterations]:
+    path = os.path.join(run_path(config), "summary.json")
+    if not os.path.exists(path) or not has_final_checkpoint(config):
         return None
     with open(path) as f:
         summary = json.load(f)
@@ -182,12 +185,11 @@ def add_missing_ablation(spec: dict[str, Any], config: Config) -> bool:
         result = json.load(f)
     if "ablation" in result:
         return False
-    run_dir = run_path(config)
-    if checkpoint.saved_iterations(run_dir)[-1:] != [config.num_iterations]:
+    if not has_final_checkpoint(config):
         print(f"sweep {spec['name']}: {config.run_name} has no ablation and its final checkpoint is not in "
-              f"{run_dir}, so none is added", file=sys.stderr)
+              f"{run_path(config)}, so none is added", file=sys.stderr)
         return False
-    result["ablation"] = transition_ablation(run_dir, spec["ablation"])
+    result["ablation"] = transition_ablation(run_path(config), spec["ablation"])
     runlog.write_json(path, result)
     return True
 
@@ -217,10 +219,13 @@ def run_sweep(spec: dict[str, Any], configs: list[Config], minutes: float | None
 
     deadline = None if minutes is None else time.time() + 60 * minutes
 
+    def past_deadline() -> bool:
+        return deadline is not None and time.time() > deadline
+
     def finish(config: Config, summary: dict[str, Any]) -> str:
         # The ablation evaluates every mode from scratch (minutes on a big task); past the deadline it is left,
         # with the result, to the next sweep: the run directory holds what it needs, and --pack carries it.
-        if spec.get("ablation") and deadline is not None and time.time() > deadline:
+        if spec.get("ablation") and past_deadline():
             print(f"sweep {spec['name']}: {config.run_name} finished training after the deadline; its result and "
                   "ablation are left to the next sweep", file=sys.stderr)
             return "stopped"
@@ -244,7 +249,7 @@ def run_sweep(spec: dict[str, Any], configs: list[Config], minutes: float | None
             status[config.run_name] = finish(config, summary)
         else:
             pending.append(config)
-    while pending and (deadline is None or time.time() <= deadline):
+    while pending and not past_deadline():
         group = program_groups(pending, spec.get("share_programs", True))[0]
         run_dirs = [run_path(c) for c in group]
         resume = [d if checkpoint.saved_iterations(d) else None for d in run_dirs]
