@@ -26,7 +26,12 @@ RESUMABLE_FIELDS = ("total_steps", "progress", "tensorboard", "eval_episodes", "
 
 
 class RunInterrupted(Exception):
-    """Stopped by a signal after saving a checkpoint; the message says how to resume."""
+    """Stopped by a signal or the deadline after saving a checkpoint; the message says how to resume."""
+
+    def __init__(self, reason: str, iteration: int, run_dirs: list[str]):
+        resume = " and ".join(f"python train.py --resume {d}" for d in run_dirs)
+        super().__init__(f"stopped by {reason} after iteration {iteration}; checkpoint saved. Resume with: {resume}")
+        self.reason, self.iteration, self.run_dirs = reason, iteration, run_dirs
 
 
 class NonFiniteError(Exception):
@@ -191,9 +196,7 @@ def train_runs(configs: list[Config], resume_dirs: list[str | None] | None = Non
                   file=sys.stderr)
 
         def interrupted(iteration: int) -> RunInterrupted:
-            resume = " and ".join(f"python train.py --resume {m.run_dir}" for m in members)
-            return RunInterrupted(f"stopped by {stop.signal_name} after iteration {iteration}; checkpoint saved. "
-                                  f"Resume with: {resume}")
+            return RunInterrupted(stop.signal_name, iteration, [m.run_dir for m in members])
 
         progress = runlog.Progress(lead.num_iterations * lead.batch_size, lead.progress and jax.process_index() == 0)
         train_start = time.time()

@@ -258,7 +258,9 @@ def run_sweep(spec: dict[str, Any], configs: list[Config], minutes: float | None
         try:
             summaries = train_runs(group, resume, deadline=deadline)
         except RunInterrupted as e:
-            print(e, file=sys.stderr)
+            # Not e's per-run `train.py --resume` hint: resumed apart, runs that shared a program would compile twice.
+            print(f"sweep {spec['name']}: {', '.join(c.run_name for c in group)} stopped by {e.reason} after "
+                  f"iteration {e.iteration}; checkpoints saved", file=sys.stderr)
             status.update({c.run_name: "stopped" for c in group})
             break
         except NonFiniteError as e:
@@ -354,6 +356,10 @@ def main(argv: list[str] | None = None) -> int:
     status = run_sweep(spec, configs, args.minutes)
     for name, state in status.items():
         print(f"{name:<40} {state}")
+    unfinished = [name for name, state in status.items() if state in ("stopped", "not started")]
+    if unfinished:
+        print(f"to continue (stopped runs resume from their checkpoints): python -m ppn_jax.sweep {args.spec} "
+              f"--only {' '.join(unfinished)}", file=sys.stderr)
     if args.pack:
         parts = pack(spec, configs, args.pack, int(args.part_mib * 2**20))
         print(f"packed the unfinished runs into {args.pack}: {', '.join(map(os.path.basename, parts)) or 'none'}",

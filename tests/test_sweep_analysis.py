@@ -27,13 +27,18 @@ def write_spec(tmp_path):
     return str(path)
 
 
-def test_sweep_stops_in_time_resumes_and_skips_finished_runs(tmp_path):
-    spec, configs = sweep.load_spec(write_spec(tmp_path))
+def test_sweep_stops_in_time_resumes_and_skips_finished_runs(tmp_path, capsys):
+    spec_path = write_spec(tmp_path)
+    spec, configs = sweep.load_spec(spec_path)
     assert [c.run_name for c in configs] == ["toy_balance_ppo2", "toy_balance_ppn_d2"]
     assert sweep.program_groups(configs) == [configs]  # PPO2 and PPN d=2 of one task share one program
     assert sweep.program_groups(configs, share_programs=False) == [[c] for c in configs]
-    status = sweep.run_sweep(spec, configs, minutes=0.001)  # the deadline passes while the program compiles
-    assert status == {"toy_balance_ppo2": "stopped", "toy_balance_ppn_d2": "stopped"}
+    assert sweep.main([spec_path, "--minutes", "0.001"]) == 0  # the deadline passes while the program compiles
+    out, err = capsys.readouterr()
+    assert out.split()[-4:] == ["toy_balance_ppo2", "stopped", "toy_balance_ppn_d2", "stopped"]
+    # One command resumes both in one program again; the runner's per-run `train.py --resume` hint would split them.
+    assert f"python -m ppn_jax.sweep {spec_path} --only toy_balance_ppo2 toy_balance_ppn_d2" in err
+    assert "train.py --resume" not in err
     run_dirs = [os.path.join(c.run_dir, c.run_name) for c in configs]
     assert [checkpoint.saved_iterations(d) for d in run_dirs] == [[2], [2]]
 
