@@ -94,8 +94,10 @@ class Swimmer(PipelineEnv):
 
 
 @functools.cache
+@functools.cache  # one object per task, so programs built from it (evaluate.run_seeds) are compiled once
 def make_env(task: str) -> Env:
-    """The single-env task (brax `Env` interface: reset(key) -> State, step(State, action) -> State)."""
+    """The single-env task (brax `Env` interface: reset(key) -> State, step(State, action) -> State); stateless, so
+    shared by every caller."""
     if task == "toy_balance":
         return ToyBalance()
     if task == "swimmer":

@@ -11,6 +11,7 @@ executes plans in the MJX task. All pure and jit-able.
 
 from __future__ import annotations
 
+import functools
 import os
 
 # MuJoCo picks its GL backend when first imported; headless machines need EGL (a GPU's, or Mesa's on a CPU).
@@ -137,12 +138,22 @@ def run_episodes(
 
 def run_seeds(env, net: Network, params, obs_stats, log_std, obs_clip, keys, **episode_options) -> EpisodeResults:
     """`run_episodes` for every seed at once, on the host afterwards: params, obs_stats (or None), log_std, obs_clip
-    and keys have a leading seed axis [N, ...]; results are [N, episodes]."""
+    and keys have a leading seed axis [N, ...]; results are [N, episodes].
 
+    The program is kept per (env, net, options): the runs of one shared training program, or of one task and depth
+    in a sweep's ablation, evaluate with one compilation (minutes saved on an MJX task)."""
+    if episode_options.get("mode", "mpc") == "mpc":
+        episode_options["depth"] = 1  # mpc plans one step at any depth: one program for all of them
+    program = _seeds_program(env, net, tuple(sorted(episode_options.items())))
+    return jax.device_get(program(params, obs_stats, log_std, obs_clip, keys))
+
+
+@functools.cache
+def _seeds_program(env, net: Network, episode_options: tuple) -> Callable:
     def one_seed(params, stats, log_std, obs_clip, key):
-        return run_episodes(env, net, params, stats, log_std, key, obs_clip=obs_clip, **episode_options)
+        return run_episodes(env, net, params, stats, log_std, key, obs_clip=obs_clip, **dict(episode_options))
 
-    return jax.device_get(jax.jit(jax.vmap(one_seed))(params, obs_stats, log_std, obs_clip, keys))
+    return jax.jit(jax.vmap(one_seed))
 
 
 def episode_states(env, net: Network, params, obs_stats, log_std, key, *, episode_length: int, obs_clip=10.0):

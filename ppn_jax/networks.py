@@ -6,6 +6,7 @@ rollout never depend on flax. Shapes: obs [..., O], abstract state s [..., Y], a
 
 from __future__ import annotations
 
+import functools
 from collections.abc import Callable
 from typing import NamedTuple
 
@@ -111,6 +112,7 @@ class Network(NamedTuple):
     reward: Callable | None  # (params, s [..., Y], a [..., A]) -> [...]
 
 
+@functools.cache  # one Network per shape, so programs built from it (evaluate.run_seeds) are compiled once
 def make_network(kind: str, action_size: int, hidden_size: int = 128) -> Network:
     if kind == "ppn":
         model = PPNModel(action_size=action_size, hidden_size=hidden_size)

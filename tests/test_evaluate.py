@@ -5,7 +5,7 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from ppn_jax import core, envs
+from ppn_jax import core, envs, evaluate
 from ppn_jax.evaluate import make_planner, run_episodes
 from ppn_jax.networks import make_network
 
@@ -74,3 +74,24 @@ def test_run_episodes_counts_only_the_first_episode(mode):
     assert results.returns.shape == (6,)
     assert np.all(results.lengths >= 1) and np.all(results.lengths <= 50)
     assert np.all(results.returns <= results.lengths)  # reward <= 1 per step
+
+
+def test_run_seeds_compiles_once_for_many_runs_of_one_task():
+    # Loaded twice (as a sweep's ablation loads each run), the env and network are the same objects, so the second
+    # run's evaluation reuses the first one's program.
+    env, net = envs.make_env("toy_balance"), make_network("ppn", 2, hidden_size=16)
+    assert env is envs.make_env("toy_balance") and net is make_network("ppn", 2, hidden_size=16)
+    seeds = 3
+    params = jax.vmap(lambda k: net.init(k, jnp.zeros(envs.observation_size(env)), jnp.zeros(2)))(
+        jax.random.split(jax.random.PRNGKey(0), seeds))
+    keys = jax.random.split(jax.random.PRNGKey(1), seeds)
+    options = dict(mode="trajectory", depth=2, num_episodes=4, episode_length=30)
+    before = evaluate._seeds_program.cache_info()
+    first = evaluate.run_seeds(env, net, params, None, jnp.zeros((seeds, 2)), jnp.full(seeds, 10.0), keys, **options)
+    other = jax.tree.map(lambda x: x + 0.1, params)
+    second = evaluate.run_seeds(env, net, other, None, jnp.zeros((seeds, 2)), jnp.full(seeds, 10.0), keys, **options)
+    after = evaluate._seeds_program.cache_info()
+    assert (after.misses - before.misses, after.hits - before.hits) == (1, 1)
+    assert first.returns.shape == second.returns.shape == (seeds, 4)
+    expected = run_episodes(env, net, jax.tree.map(lambda x: x[1], other), None, jnp.zeros(2), keys[1], **options)
+    np.testing.assert_allclose(second.returns[1], expected.returns, rtol=1e-5)
