@@ -93,7 +93,6 @@ class Swimmer(PipelineEnv):
         return jnp.concatenate([pipeline_state.q[2:], pipeline_state.qd])
 
 
-@functools.cache
 @functools.cache  # one object per task, so programs built from it (evaluate.run_seeds) are compiled once
 def make_env(task: str) -> Env:
     """The single-env task (brax `Env` interface: reset(key) -> State, step(State, action) -> State); stateless, so
