@@ -3,7 +3,8 @@
 `python -m ppn_jax.analysis RESULTS_DIR [--out docs]` reads every run result (`RESULTS_DIR/<experiment>/<run>.json`,
 written by `ppn_jax.sweep`) and writes:
 - `RESULTS_DIR/summary.csv`: task, algo, depth, clipping, seeds, steps, mean_return, std_return (over seeds, of each
-  seed's final training return: the mean raw return of its last 10 iterations in which episodes finished), and
+  seed's final training return: the mean raw return of the episodes of its last 10 iterations, see
+  `runlog.final_returns`), and
   eval_mean_return, eval_std_return (deterministic evaluation of the final policy, where the run made one);
 - `OUT/results_tables.md`: per experiment a table of mean +- std, and the CDF of a normal fitted to the seeds'
   final returns, read at the paper's returns (ant: 2, 20, 200, 2000; walker2d: 4, 40, 400, 4000);

@@ -126,13 +126,25 @@ def truncate_metrics(run_dir: str, iterations: int) -> None:
     os.replace(tmp, path)
 
 
-def final_returns(rows: list[dict[str, Any]], last: int = 10) -> dict[int, float | None]:
-    """Per seed: the mean of the episode returns reported by its last `last` iterations in which episodes ended."""
-    by_seed: dict[int, list[float]] = {}
+def final_returns(rows: list[dict[str, Any]], last: int = 10,
+                  through: int | None = None) -> dict[int, float | None]:
+    """Per seed: the mean of the episode returns reported in its last `last` iterations (through iteration `through`,
+    by default the newest row's), each iteration's mean counting once; where no episode ended in them, the returns
+    of the last iteration that reported. A task whose episodes all last the time limit (halfcheetah, swimmer: 1000
+    steps, all environments ending together) reports only every ~31 iterations; counting back `last` reporting
+    iterations there would average most of training.
+
+    rows: metrics.jsonl rows (`iteration`, `seed`, `episode_return`, null where no episode ended)."""
+    newest = through if through is not None else max((row["iteration"] for row in rows), default=0)
+    by_seed: dict[int, list[tuple[int, float]]] = {}
     for row in rows:
         if row.get("episode_return") is not None:
-            by_seed.setdefault(row["seed"], []).append(row["episode_return"])
-    return {seed: float(np.mean(values[-last:])) for seed, values in sorted(by_seed.items())}
+            by_seed.setdefault(row["seed"], []).append((row["iteration"], row["episode_return"]))
+    out = {}
+    for seed, reported in sorted(by_seed.items()):
+        recent = [value for iteration, value in reported if iteration > newest - last] or [reported[-1][1]]
+        out[seed] = float(np.mean(recent))
+    return out
 
 
 class Progress:

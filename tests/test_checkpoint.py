@@ -79,7 +79,9 @@ def test_sigterm_then_resume_gives_the_uninterrupted_run_bit_for_bit(finished_ru
     assert proc.returncode == 0, err[-2000:]
     run = str(tmp_path / "cut")
     assert "Resume with: python train.py --resume" in err
-    stopped_at = checkpoint.saved_iterations(run)[-1]
+    saved = checkpoint.saved_iterations(run)
+    assert saved, f"no checkpoint listed in {os.listdir(os.path.join(run, 'checkpoints'))}; stderr: {err[-3000:]}"
+    stopped_at = saved[-1]
     assert stopped_at < 40  # really interrupted
     assert max(r["iteration"] for r in runlog.read_metrics(str(metrics))) == stopped_at
     assert not os.path.exists(os.path.join(run, "summary.json"))

@@ -185,3 +185,17 @@ def test_variants_sort_with_their_depths_as_numbers():
     labels = ["PPO2", "PPN d=10", "PPN d=2 ungrounded", "PPN d=2", "PPN d=5"]
     expected = ["PPN d=2", "PPN d=2 ungrounded", "PPN d=5", "PPN d=10", "PPO2"]
     assert sorted(labels, key=analysis.variant_order) == expected
+
+
+def test_final_returns_take_the_last_iterations_or_the_last_that_reported():
+    def row(iteration, seed, value):
+        return {"iteration": iteration, "seed": seed, "episode_return": value}
+
+    # Seed 0 reports every iteration; seed 1 only every 31st, as halfcheetah's 1000-step episodes do.
+    rows = [row(i, 0, float(i)) for i in range(1, 41)]
+    rows += [row(i, 1, float(i) if i % 31 == 0 else None) for i in range(1, 41)]
+    assert runlog.final_returns(rows) == {0: float(np.mean(range(31, 41))), 1: 31.0}
+    assert runlog.final_returns(rows, last=3) == {0: 39.0, 1: 31.0}
+    # Results files keep only the reporting iterations; `through` names the run's last one.
+    reported = [r for r in rows if r["episode_return"] is not None and r["iteration"] <= 35]
+    assert runlog.final_returns(reported, through=40) == {0: float(np.mean(range(31, 36))), 1: 31.0}
