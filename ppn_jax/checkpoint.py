@@ -128,15 +128,20 @@ class Saver:
     """Saves every few iterations, keeping the last `keep` checkpoints."""
 
     def __init__(self, run_dir: str, keep: int):
+        self._run_dir = run_dir
         self._manager = _manager(run_dir, keep, read_only=False)
 
     def save(self, iteration: int, state, meta: dict[str, Any]) -> None:
+        """Save and wait; CheckpointError if orbax did not commit the step (the run must not say it saved)."""
         self._manager.save(
             iteration,
             args=ocp.args.Composite(state=ocp.args.StandardSave(flatten(state)), meta=ocp.args.JsonSave(meta)),
             force=True,
         )
         self._manager.wait_until_finished()
+        if not os.path.isdir(os.path.join(checkpoint_dir(self._run_dir), str(iteration))):
+            raise CheckpointError(f"checkpoint {iteration} in {checkpoint_dir(self._run_dir)} was not committed; "
+                                  "the newest committed checkpoint stays the one to resume from.")
 
     def close(self) -> None:
         self._manager.close()

@@ -383,3 +383,15 @@ def test_a_command_exits_without_the_interpreter_shutdown_only_after_a_failed_re
     assert result.returncode == code, result.stderr[-2000:]
     assert ("interpreter shutdown" in result.stdout) == (case == "fine")
     assert ("cannot be read" in result.stderr) == (case == "failed")
+
+
+def test_a_save_orbax_did_not_commit_is_an_error(tmp_path, monkeypatch):
+    saver = checkpoint.Saver(str(tmp_path), keep=2)
+    try:
+        saver.save(1, {"w": np.ones(3)}, {"iteration": 1})
+        assert checkpoint.saved_iterations(str(tmp_path)) == [1]
+        monkeypatch.setattr(saver._manager, "save", lambda *args, **kwargs: False)  # as if the commit were lost
+        with pytest.raises(checkpoint.CheckpointError, match="checkpoint 2 .* was not committed"):
+            saver.save(2, {"w": np.ones(3)}, {"iteration": 2})
+    finally:
+        saver.close()
