@@ -209,9 +209,13 @@ def program_groups(configs: list[Config], share_programs: bool = True) -> list[l
 FAILED_MARKER = "FAILED"
 
 
-def run_sweep(spec: dict[str, Any], configs: list[Config], minutes: float | None = None) -> dict[str, str]:
+def run_sweep(spec: dict[str, Any], configs: list[Config], minutes: float | None = None,
+              defer_ablation: bool = False) -> dict[str, str]:
     """Run every unfinished run, those that can share a program side by side (spec `share_programs`, default
     true); returns {run name: 'skipped' | 'finished' | 'stopped' | 'failed' | 'not started'}.
+
+    With `defer_ablation`, a run of a spec with an ablation stops once trained ('stopped', no result written): the
+    next sweep, here or after `--pack`/`--unpack`, writes its result with the ablation, without training again.
 
     A run whose loss or parameters go non-finite is marked failed (its directory gets a FAILED file with the reason,
     and later sweeps skip it until that file is removed); the other runs of its program resume without it."""
@@ -223,11 +227,12 @@ def run_sweep(spec: dict[str, Any], configs: list[Config], minutes: float | None
         return deadline is not None and time.time() > deadline
 
     def finish(config: Config, summary: dict[str, Any]) -> str:
-        # The ablation evaluates every mode from scratch (minutes on a big task); past the deadline it is left,
-        # with the result, to the next sweep: the run directory holds what it needs, and --pack carries it.
-        if spec.get("ablation") and past_deadline():
-            print(f"sweep {spec['name']}: {config.run_name} finished training after the deadline; its result and "
-                  "ablation are left to the next sweep", file=sys.stderr)
+        # The ablation evaluates every mode from scratch (minutes on a big task); past the deadline, or deferred, it
+        # is left with the result to the next sweep: the run directory holds what it needs, and --pack carries it.
+        if spec.get("ablation") and (defer_ablation or past_deadline()):
+            why = "the ablation is deferred" if defer_ablation else "it finished training after the deadline"
+            print(f"sweep {spec['name']}: {config.run_name} is trained, but {why}; its result and ablation are "
+                  "left to the next sweep", file=sys.stderr)
             return "stopped"
         write_result(spec, config, summary)
         return "finished"
@@ -238,7 +243,7 @@ def run_sweep(spec: dict[str, Any], configs: list[Config], minutes: float | None
         marker = os.path.join(run_path(config), FAILED_MARKER)
         if os.path.exists(result_path(spec, config)):
             status[config.run_name] = "skipped"
-            if spec.get("ablation") and add_missing_ablation(spec, config):
+            if spec.get("ablation") and not defer_ablation and add_missing_ablation(spec, config):
                 print(f"sweep {spec['name']}: {config.run_name} was finished; added its ablation", file=sys.stderr)
         elif os.path.exists(marker):
             status[config.run_name] = "failed"
@@ -334,6 +339,9 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--pack", default=None, metavar="DIR",
                         help="then pack the unfinished runs into DIR (newest checkpoint only, split into parts)")
     parser.add_argument("--part_mib", type=float, default=15.0, help="largest part --pack writes, in MiB")
+    parser.add_argument("--defer_ablation", action="store_true",
+                        help="leave trained runs' results and transition ablation to the next sweep (--pack carries "
+                        "them), e.g. to a CPU, where the ablation's sequential evaluation runs faster")
     args = parser.parse_args(argv)
     try:
         spec, configs = load_spec(args.spec)
@@ -353,7 +361,7 @@ def main(argv: list[str] | None = None) -> int:
         except ConfigError as e:
             print(f"error: {e}", file=sys.stderr)
             return 2
-    status = run_sweep(spec, configs, args.minutes)
+    status = run_sweep(spec, configs, args.minutes, args.defer_ablation)
     for name, state in status.items():
         print(f"{name:<40} {state}")
     unfinished = [name for name, state in status.items() if state in ("stopped", "not started")]

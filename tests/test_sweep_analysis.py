@@ -86,6 +86,9 @@ def test_sweep_stops_in_time_resumes_and_skips_finished_runs(tmp_path, capsys):
     assert sweep.finished_summary(configs[1]) == whole["summary"]
     assert sweep.run_sweep(spec, configs, minutes=0) == {"toy_balance_ppo2": "skipped", "toy_balance_ppn_d2": "stopped"}
     assert not os.path.exists(path)  # past the deadline: the ablation is left to the next sweep
+    assert sweep.main([spec_path, "--defer_ablation", "--pack", str(tmp_path / "trained")]) == 0  # or deferred
+    assert not os.path.exists(path) and capsys.readouterr().out.split()[-1] == "stopped"
+    assert len(sweep.pack(spec, configs, str(tmp_path / "trained"), part_bytes=2**30)) == 1  # carried to a CPU
     assert sweep.run_sweep(spec, configs) == {"toy_balance_ppo2": "skipped", "toy_balance_ppn_d2": "finished"}
     with open(path) as f:
         assert json.load(f) == whole
