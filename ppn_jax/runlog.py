@@ -126,16 +126,14 @@ def truncate_metrics(run_dir: str, iterations: int) -> None:
     os.replace(tmp, path)
 
 
-def final_returns(rows: list[dict[str, Any]], last: int = 10,
-                  through: int | None = None) -> dict[int, float | None]:
-    """Per seed: the mean of the episode returns reported in its last `last` iterations (through iteration `through`,
-    by default the newest row's), each iteration's mean counting once; where no episode ended in them, the returns
-    of the last iteration that reported. A task whose episodes all last the time limit (halfcheetah, swimmer: 1000
-    steps, all environments ending together) reports only every ~31 iterations; counting back `last` reporting
-    iterations there would average most of training.
+def final_returns(rows: list[dict[str, Any]], last: int = 10) -> dict[int, float | None]:
+    """Per seed: the mean of the episode returns reported in the run's last `last` iterations, each iteration's mean
+    counting once; where no episode ended in them, the returns of the last iteration that reported. A task whose
+    episodes all last the time limit (halfcheetah, swimmer: 1000 steps, all environments ending together) reports
+    only every ~31 iterations; counting back `last` reporting iterations there would average most of training.
 
     rows: metrics.jsonl rows (`iteration`, `seed`, `episode_return`, null where no episode ended)."""
-    newest = through if through is not None else max((row["iteration"] for row in rows), default=0)
+    newest = max((row["iteration"] for row in rows), default=0)
     by_seed: dict[int, list[tuple[int, float]]] = {}
     for row in rows:
         if row.get("episode_return") is not None:

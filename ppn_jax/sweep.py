@@ -150,7 +150,8 @@ def write_result(spec: dict[str, Any], config: Config, summary: dict[str, Any]) 
         "task": config.task, "algo": config.algo, "depth": None if config.algo == "ppo2" else d_pi,
         "depths": {"d_pi": d_pi, "d_v": d_v, "d_r": d_r}, "clipping": config.clipping if config.algo == "ppn"
         else None, "network": config.network, "seeds": config.seeds, "steps": summary["env_steps"],
-        "final_return_by_seed": summary["final_return_by_seed"],
+        # From the whole log, not the summary: a summary.json written by an older version may average another window.
+        "final_return_by_seed": {str(seed): value for seed, value in runlog.final_returns(rows).items()},
         "eval_return_by_seed": summary.get("eval_return_by_seed"),
         "curves": learning_curves(rows), "summary": summary,
     }

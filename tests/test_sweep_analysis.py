@@ -57,6 +57,7 @@ def test_sweep_stops_in_time_resumes_and_skips_finished_runs(tmp_path, capsys):
     with open(sweep.result_path(spec, configs[0])) as f:
         result = json.load(f)
     assert result["algo"] == "ppo2" and set(result["final_return_by_seed"]) == {"0", "1"}
+    assert result["final_return_by_seed"] == result["summary"]["final_return_by_seed"]
     assert result["summary"]["shared_program_with"] == [run_dirs[1]]
     assert result["summary"]["trained_from_iteration"] == 2  # its train_s and sps cover iterations 3..8
     assert len(result["curves"]["0"]["env_steps"]) > 0
@@ -89,9 +90,12 @@ def test_sweep_stops_in_time_resumes_and_skips_finished_runs(tmp_path, capsys):
     assert sweep.main([spec_path, "--defer_ablation", "--pack", str(tmp_path / "trained")]) == 0  # or deferred
     assert not os.path.exists(path) and capsys.readouterr().out.split()[-1] == "stopped"
     assert len(sweep.pack(spec, configs, str(tmp_path / "trained"), part_bytes=2**30)) == 1  # carried to a CPU
+    # The final returns come from the log, not from the summary (which an older version may have written).
+    summary_path = os.path.join(run_dirs[1], "summary.json")
+    runlog.write_json(summary_path, {**whole["summary"], "final_return_by_seed": {"0": -1.0, "1": -1.0}})
     assert sweep.run_sweep(spec, configs) == {"toy_balance_ppo2": "skipped", "toy_balance_ppn_d2": "finished"}
     with open(path) as f:
-        assert json.load(f) == whole
+        assert {**json.load(f), "summary": whole["summary"]} == whole
     longer = dataclasses.replace(configs[1], total_steps=2 * configs[1].total_steps)
     assert sweep.finished_summary(longer) is None  # finished to a shorter length than the config asks now
 
@@ -199,6 +203,3 @@ def test_final_returns_take_the_last_iterations_or_the_last_that_reported():
     rows += [row(i, 1, float(i) if i % 31 == 0 else None) for i in range(1, 41)]
     assert runlog.final_returns(rows) == {0: float(np.mean(range(31, 41))), 1: 31.0}
     assert runlog.final_returns(rows, last=3) == {0: 39.0, 1: 31.0}
-    # Results files keep only the reporting iterations; `through` names the run's last one.
-    reported = [r for r in rows if r["episode_return"] is not None and r["iteration"] <= 35]
-    assert runlog.final_returns(reported, through=40) == {0: float(np.mean(range(31, 36))), 1: 31.0}
