@@ -145,6 +145,17 @@ def final_returns(rows: list[dict[str, Any]], last: int = 10) -> dict[int, float
     return out
 
 
+def return_summary(rows: list[dict[str, Any]]) -> dict[str, Any]:
+    """A summary's final-return fields, from a run's metrics rows (see final_returns)."""
+    returns = final_returns(rows)
+    values = list(returns.values())
+    return {
+        "final_return_by_seed": {str(seed): value for seed, value in returns.items()},
+        "mean_return": float(np.mean(values)) if values else None,
+        "std_return": float(np.std(values)) if values else None,
+    }
+
+
 class Progress:
     """One status line: steps, throughput and the recent mean return over seeds."""
 

@@ -269,17 +269,13 @@ def _check_finite(metrics, first_iteration: int, first_seed: int, run_dir: str) 
 
 
 def _summary(config: Config, run_dir: str, rows: list[dict], compile_s: float, train_s: float, steps: int) -> dict:
-    returns = runlog.final_returns(rows)
-    values = list(returns.values())
     return {
         "run_dir": run_dir,
         "task": config.task,
         "algo": config.algo,
         "seeds": config.seeds,
         "env_steps": config.num_iterations * config.batch_size,
-        "final_return_by_seed": {str(k): v for k, v in returns.items()},
-        "mean_return": float(np.mean(values)) if values else None,
-        "std_return": float(np.std(values)) if values else None,
+        **runlog.return_summary(rows),
         "compile_s": round(compile_s, 2),
         "train_s": round(train_s, 2),
         "sps": round(steps / max(train_s, 1e-9), 1),

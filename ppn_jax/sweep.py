@@ -150,8 +150,7 @@ def write_result(spec: dict[str, Any], config: Config, summary: dict[str, Any]) 
         "task": config.task, "algo": config.algo, "depth": None if config.algo == "ppo2" else d_pi,
         "depths": {"d_pi": d_pi, "d_v": d_v, "d_r": d_r}, "clipping": config.clipping if config.algo == "ppn"
         else None, "network": config.network, "seeds": config.seeds, "steps": summary["env_steps"],
-        # From the whole log, not the summary: a summary.json written by an older version may average another window.
-        "final_return_by_seed": {str(seed): value for seed, value in runlog.final_returns(rows).items()},
+        "final_return_by_seed": summary["final_return_by_seed"],
         "eval_return_by_seed": summary.get("eval_return_by_seed"),
         "curves": learning_curves(rows), "summary": summary,
     }
@@ -169,13 +168,16 @@ def has_final_checkpoint(config: Config) -> bool:
 
 def finished_summary(config: Config) -> dict[str, Any] | None:
     """The summary.json of a run that finished training to the config's length, or None (unfinished, or finished
-    to a shorter length that the config now extends)."""
+    to a shorter length that the config now extends). Its final returns are read again from the run's log: an older
+    version may have written them over another window."""
     path = os.path.join(run_path(config), "summary.json")
     if not os.path.exists(path) or not has_final_checkpoint(config):
         return None
     with open(path) as f:
         summary = json.load(f)
-    return summary if summary["env_steps"] == config.num_iterations * config.batch_size else None
+    if summary["env_steps"] != config.num_iterations * config.batch_size:
+        return None
+    return {**summary, **runlog.return_summary(runlog.read_metrics(os.path.join(run_path(config), "metrics.jsonl")))}
 
 
 def add_missing_ablation(spec: dict[str, Any], config: Config) -> bool:
@@ -342,7 +344,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--part_mib", type=float, default=15.0, help="largest part --pack writes, in MiB")
     parser.add_argument("--defer_ablation", action="store_true",
                         help="leave trained runs' results and transition ablation to the next sweep (--pack carries "
-                        "them), e.g. to a CPU, where the ablation's sequential evaluation runs faster")
+                        "them), e.g. to a CPU sweep, so that a time-limited GPU command spends its time on training")
     args = parser.parse_args(argv)
     try:
         spec, configs = load_spec(args.spec)

@@ -89,13 +89,14 @@ def test_sweep_stops_in_time_resumes_and_skips_finished_runs(tmp_path, capsys):
     assert not os.path.exists(path)  # past the deadline: the ablation is left to the next sweep
     assert sweep.main([spec_path, "--defer_ablation", "--pack", str(tmp_path / "trained")]) == 0  # or deferred
     assert not os.path.exists(path) and capsys.readouterr().out.split()[-1] == "stopped"
-    assert len(sweep.pack(spec, configs, str(tmp_path / "trained"), part_bytes=2**30)) == 1  # carried to a CPU
+    assert os.listdir(tmp_path / "trained") == ["tiny.tar.gz.part000"]  # the trained run, carried to a CPU
     # The final returns come from the log, not from the summary (which an older version may have written).
     summary_path = os.path.join(run_dirs[1], "summary.json")
-    runlog.write_json(summary_path, {**whole["summary"], "final_return_by_seed": {"0": -1.0, "1": -1.0}})
+    runlog.write_json(summary_path, {**whole["summary"], "final_return_by_seed": {"0": -1.0, "1": -1.0},
+                                     "mean_return": -1.0})
     assert sweep.run_sweep(spec, configs) == {"toy_balance_ppo2": "skipped", "toy_balance_ppn_d2": "finished"}
     with open(path) as f:
-        assert {**json.load(f), "summary": whole["summary"]} == whole
+        assert json.load(f) == whole
     longer = dataclasses.replace(configs[1], total_steps=2 * configs[1].total_steps)
     assert sweep.finished_summary(longer) is None  # finished to a shorter length than the config asks now
 
@@ -203,3 +204,6 @@ def test_final_returns_take_the_last_iterations_or_the_last_that_reported():
     rows += [row(i, 1, float(i) if i % 31 == 0 else None) for i in range(1, 41)]
     assert runlog.final_returns(rows) == {0: float(np.mean(range(31, 41))), 1: 31.0}
     assert runlog.final_returns(rows, last=3) == {0: 39.0, 1: 31.0}
+    # Rows without episodes only move the window by their iteration numbers.
+    reported = [r for r in rows if r["episode_return"] is not None or r["iteration"] == 40]
+    assert runlog.final_returns(reported) == runlog.final_returns(rows)
