@@ -6,11 +6,11 @@ The public API is imported lazily, so that the command can check its arguments b
 import importlib
 import os
 
-# jaxlib 0.10's CPU LAPACK kernels (the Cholesky of MJX's constraint solver) split a batch of 1024 or more
-# matrices over XLA's intra-op thread pool and wait for it from a thread of that pool. XLA's concurrency-optimised
-# scheduler can start as many such calls at once as the pool has threads, and then every thread waits: training
-# 20 walker2d agents (1280 envs) hung at once on a 2-core CPU. With the other scheduler it did not; the flag only
-# changes CPU compilation, and only takes effect if set before JAX starts its CPU backend.
+# jaxlib 0.10's CPU LAPACK kernels (the Cholesky of MJX's constraint solver) split a big batch of matrices (1024 did,
+# 640 did not) over XLA's intra-op thread pool and wait for it from a thread of that pool. XLA's concurrency-optimised
+# scheduler can start as many such calls at once as the pool has threads, and then every thread waits: training 20
+# walker2d agents (1280 envs) hung at once on a 2-core CPU. With the other scheduler it did not; the flag only changes
+# CPU compilation, and only takes effect if set before JAX starts its CPU backend.
 CPU_SCHEDULER_FLAG = "--xla_cpu_enable_concurrency_optimized_scheduler"
 if CPU_SCHEDULER_FLAG not in os.environ.get("XLA_FLAGS", ""):
     os.environ["XLA_FLAGS"] = f"{os.environ.get('XLA_FLAGS', '')} {CPU_SCHEDULER_FLAG}=false".strip()
