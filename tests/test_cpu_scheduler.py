@@ -8,6 +8,8 @@ import textwrap
 
 PROGRAM = textwrap.dedent("""
     {setup}
+    import os
+    assert "--xla_cpu_enable_concurrency_optimized_scheduler=false" in os.environ["XLA_FLAGS"]
     import jax
     import jax.numpy as jnp
 
