@@ -9,6 +9,9 @@ written by `ppn_jax.sweep`) and writes:
 - `OUT/results_tables.md`: per experiment a table of mean +- std, and the CDF of a normal fitted to the seeds'
   final returns, read at the paper's returns (ant: 2, 20, 200, 2000; walker2d: 4, 40, 400, 4000);
   and, where results hold `ablation` (sweep specs with an `ablation` key), the transition ablation's table;
+- per experiment with a PPO2 or PPN d=2 run, Welch's t-test of every other run of its task against them, in
+  `OUT/results_tables.md` and in `OUT/results.md` between `<!-- comparison: EXPERIMENT -->` and
+  `<!-- end comparison -->` markers;
 - `OUT/figures/<experiment>.png`: learning curves, one panel per task, variants overlaid, mean and one-std band.
 Standard deviations are over seeds with ddof = 0 (the normal fit's maximum-likelihood scale).
 """
@@ -22,6 +25,7 @@ import json
 import os
 import re
 import sys
+import warnings
 from typing import Any
 
 import numpy as np
@@ -42,11 +46,28 @@ def load_results(folder: str) -> list[dict[str, Any]]:
     return results
 
 
+OPTION_LABELS = {
+    "alpha_v": lambda v: f"alpha_v={v:g}",
+    "alpha_r": lambda v: f"alpha_r={v:g}",
+    "depth_weighting": lambda v: "real state full weight",
+    "encoder_model_gradients": lambda v: "no model gradients into the encoder",
+    "reward_target": lambda v: "standardised reward target",
+    "regression_loss": lambda v: f"{v} loss",
+    "project_states": lambda v: "no projection",
+}
+
+
 def variant(result: dict[str, Any]) -> str:
+    """A run's label: algorithm, depths, clipping scheme and the options it sets away from the defaults."""
     if result["algo"] == "ppo2":
-        return "PPO2" + (" (baselines net)" if result.get("network") == "baselines" else "")
-    suffix = {"ungrounded": " ungrounded", "none": " (value, reward unclipped)"}.get(result.get("clipping"), "")
-    return f"PPN d={result['depth']}{suffix}"
+        label = "PPO2" + (" (baselines net)" if result.get("network") == "baselines" else "")
+    else:
+        depths = result.get("depths") or {}
+        d_pi, d_v, d_r = (depths.get(k, result["depth"]) for k in ("d_pi", "d_v", "d_r"))
+        label = f"PPN d={d_pi}" if d_pi == d_v == d_r else f"PPN d_pi={d_pi} d_v={d_v} d_r={d_r}"
+        label += {"ungrounded": " ungrounded", "none": " (value, reward unclipped)"}.get(result.get("clipping"), "")
+    extras = [OPTION_LABELS[name](value) for name, value in (result.get("options") or {}).items()]
+    return label + (f" ({', '.join(extras)})" if extras else "")
 
 
 def variant_order(label: str) -> list:
@@ -128,8 +149,76 @@ def tables_markdown(results: list[dict[str, Any]]) -> str:
                 values = [v for v in r["final_return_by_seed"].values() if v is not None]
                 out.append(f"| {variant(r)} | " + " | ".join(f"{p:.3f}" for p in normal_cdf(values, points)) + " |")
             out.append("")
+        out += comparison_table([r for r in results if r["experiment"] == experiment])
         out += ablation_table([r for r in results if r["experiment"] == experiment and r.get("ablation")])
     return "\n".join(out)
+
+
+BLOCK = re.compile(r"(<!-- comparison: (?P<experiment>[\w-]+)(?: vs (?P<controls>[\w-]+))? -->\n).*?"
+                   r"(<!-- end comparison -->)", re.S)
+
+
+def fill_report(path: str, results: list[dict[str, Any]]) -> bool:
+    """Rewrite the computed tables in a hand-written report: between `<!-- comparison: EXPERIMENT -->` (or
+    `<!-- comparison: EXPERIMENT vs OTHER -->`, controls from OTHER) and `<!-- end comparison -->` goes that
+    experiment's comparison table. True if the file changed."""
+    if not os.path.exists(path):
+        return False
+    with open(path) as f:
+        text = f.read()
+
+    def table(match):
+        chosen = [r for r in results if r["experiment"] == match["experiment"]]
+        controls = [r for r in results if r["experiment"] == match["controls"]] if match["controls"] else None
+        return match[1] + "\n".join(comparison_table(chosen, controls)) + match[4]
+
+    filled = BLOCK.sub(table, text)
+    if filled != text:
+        with open(path, "w") as f:
+            f.write(filled)
+    return filled != text
+
+
+def welch_p(a, b) -> float | None:
+    """Two-sided p-value of Welch's t-test (unequal variances) between two sets of final returns."""
+    from scipy import stats as sps
+
+    a, b = [v for v in a if v is not None], [v for v in b if v is not None]
+    if len(a) < 2 or len(b) < 2 or np.ptp(a) + np.ptp(b) <= 1e-9 * max(1.0, abs(np.mean(a)), abs(np.mean(b))):
+        return None  # two constant sets (a tie at a task's cap, say): the test is undefined
+    with warnings.catch_warnings():  # scipy's precision note on near-constant sets (runs at a cap): p stays exact
+        warnings.simplefilter("ignore", RuntimeWarning)
+        return float(sps.ttest_ind(a, b, equal_var=False).pvalue)
+
+
+CONTROLS = ("PPO2", "PPN d=2")  # the variants every other run of its experiment and task is tested against
+
+
+def comparison_table(results: list[dict[str, Any]], control_results: list[dict[str, Any]] | None = None) -> list[str]:
+    """Per task and run: final training return and Welch's p against each control run of the same task (PPO2 and
+    PPN d=2) among `control_results` (default: `results` themselves, one experiment's runs)."""
+    out = []
+    pool = results if control_results is None else control_results
+    for task in sorted({r["task"] for r in results}):
+        runs = sorted((r for r in results if r["task"] == task), key=by_variant)
+        controls = {c: r for c in CONTROLS for r in pool if r["task"] == task and variant(r) == c}
+        if not controls or len(runs) < 2:
+            continue
+        if not out:
+            where = "the experiment's controls" if control_results is None else (
+                f"the controls of the {pool[0]['experiment']} experiment")
+            out = [f"Welch's t-test of the seeds' final training returns against {where} (two-sided p).", "",
+                   "| task | variant | return | " + " | ".join(f"p vs {c} [{r['seeds']}]" for c, r in controls.items())
+                   + " |", "| --- | --- | --- |" + " --- |" * len(controls)]
+        for r in runs:
+            values = list(r["final_return_by_seed"].values())
+            cells = []
+            for control in controls.values():
+                p = None if control is r else welch_p(values, list(control["final_return_by_seed"].values()))
+                cells.append("" if p is None else f"{p:.3f}")
+            out.append(f"| {task} | {variant(r)} | {_pm(*stats(r['final_return_by_seed']))} [{r['seeds']}] | "
+                       + " | ".join(cells) + " |")
+    return out + [""] if out else []
 
 
 def ablation_table(results: list[dict[str, Any]]) -> list[str]:
@@ -196,6 +285,8 @@ def analyse(results_dir: str, out_dir: str) -> dict[str, str]:
     os.makedirs(os.path.join(out_dir, "figures"), exist_ok=True)
     with open(written["tables"], "w") as f:
         f.write("# Result tables\n\nWritten by `python -m ppn_jax.analysis`.\n\n" + tables_markdown(results))
+    if fill_report(os.path.join(out_dir, "results.md"), results):
+        written["report"] = os.path.join(out_dir, "results.md")
     for experiment in sorted({r["experiment"] for r in results}):
         path = os.path.join(out_dir, "figures", f"{experiment}.png")
         plot_experiment([r for r in results if r["experiment"] == experiment], path)

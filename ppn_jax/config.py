@@ -41,6 +41,8 @@ CLIPPING_SCHEMES = ("grounded", "ungrounded", "none")
 REGRESSION_LOSSES = ("huber", "squared")
 PARALLEL_MODES = ("auto", "seeds", "envs", "none")
 RESET_STATES = ("every_step", "per_segment")
+DEPTH_WEIGHTINGS = ("mean", "real_state_full")
+REWARD_TARGETS = ("scaled", "standardized")
 
 # Defaults that depend on the algorithm: a PPN field left as None takes its value from here.
 PPN_DEFAULT_DEPTH = 2
@@ -69,6 +71,10 @@ class Config:
         "'baselines' (separate 64x64 tanh actor and critic, PPO2 only).",
     )
     hidden_size: int = _field(128, "static", "Width of every hidden layer and of the abstract state (ppn network).")
+    project_states: bool = _field(
+        True, "static", "Project every abstract state to unit length (TreeQN's projection, the paper's choice); "
+        "false drops it from the encoder and the transition (ppn network)."
+    )
     episode_length: int = _field(1000, "static", "Time limit of an episode in env steps (a cut there is a truncation).")
     reset_states: str = _field(
         "every_step", "static", "Where an env whose episode ended restarts: 'every_step' (a fresh random state made "
@@ -106,6 +112,20 @@ class Config:
     alpha_h: float = _field(0.0, "traced", "Entropy coefficient.")
     clipping: str = _field(
         "grounded", "variant", "PPN clipping scheme: 'grounded', 'ungrounded' or 'none' (heads unclipped)."
+    )
+    depth_weighting: str = _field(
+        "mean", "variant", "How each head's terms over depth are weighed: 'mean' (the paper's: the average of the "
+        "valid terms, so the real state's term weighs 1/(number of terms)) or 'real_state_full' (the real state's "
+        "term at full weight, plus the average of the valid deeper terms)."
+    )
+    encoder_model_gradients: bool = _field(
+        True, "variant", "Let the terms at depths >= 1 (predicted states) train the encoder through the transition; "
+        "false stops them at the encoder's output (the transition and the heads still learn from them)."
+    )
+    reward_target: str = _field(
+        "scaled", "variant", "What the reward head predicts: 'scaled' (the reward the learner sees, after reward "
+        "normalisation) or 'standardized' (that reward standardised by its mean and std over each iteration's "
+        "batch, so the reward loss does not vanish when rewards are small)."
     )
     regression_loss: str = _field("huber", "static", "Value and reward loss h: 'huber' (delta 1) or 'squared' (d^2/2).")
     unroll_depth: bool = _field(
@@ -291,6 +311,10 @@ def save_yaml(config: Config, path: str) -> None:
         yaml.safe_dump(to_dict(config), f, sort_keys=False)
 
 
+# Fields that act only on depths >= 1 or on the reward head, which PPO2 does not have.
+PPN_ONLY_FIELDS = ("depth_weighting", "encoder_model_gradients", "reward_target")
+
+
 def _check(ok: bool, message: str) -> None:
     if not ok:
         raise ConfigError(message)
@@ -326,6 +350,8 @@ def validate(config: Config) -> Config:
     _choice(config, "std_mode", STD_MODES)
     _choice(config, "parallel", PARALLEL_MODES)
     _choice(config, "reset_states", RESET_STATES)
+    _choice(config, "depth_weighting", DEPTH_WEIGHTINGS)
+    _choice(config, "reward_target", REWARD_TARGETS)
     for name in (
         "hidden_size", "episode_length", "num_envs", "unroll_length", "num_minibatches", "num_epochs",
         "total_steps", "iterations_per_chunk", "seeds", "learning_rate", "clip_eps", "value_clip_eps",
@@ -353,6 +379,12 @@ def validate(config: Config) -> Config:
                 getattr(config, name) is None,
                 f"{name}={getattr(config, name)} is not accepted with algo=ppo2; PPO2 is PPN with alpha_r=0, "
                 "d_pi=1, d_v=0, d_r=0: use algo=ppn to set it.",
+            )
+        for name in PPN_ONLY_FIELDS:
+            _check(
+                getattr(config, name) == FIELDS[name].default,
+                f"{name}={getattr(config, name)!r} is not accepted with algo=ppo2; it changes only PPN's terms at "
+                "depths >= 1 and its reward head: use algo=ppn to set it.",
             )
     else:
         _check(
@@ -399,9 +431,13 @@ class HyperParams(typing.NamedTuple):
     d_r: Any  # int32: reward terms at depths i < d_r
     clip_heads: Any  # bool: value and reward heads clipped (not the 'none' scheme)
     ungrounded: Any  # bool: clip around the old parameters' depth rollout
+    real_state_full: Any  # bool: depth_weighting 'real_state_full'
+    encoder_model_gradients: Any  # bool: depth >= 1 terms train the encoder
+    standardize_reward_target: Any  # bool: reward_target 'standardized'
 
 
-VARIANT_HYPERPARAMS = ("d_pi", "d_v", "d_r", "clip_heads", "ungrounded")
+VARIANT_HYPERPARAMS = ("d_pi", "d_v", "d_r", "clip_heads", "ungrounded", "real_state_full", "encoder_model_gradients",
+                       "standardize_reward_target")
 
 
 def hyperparams(config: Config) -> HyperParams:
@@ -415,7 +451,10 @@ def hyperparams(config: Config) -> HyperParams:
     d_pi, d_v, d_r = config.depths
     values.update(d_pi=jnp.int32(d_pi), d_v=jnp.int32(d_v), d_r=jnp.int32(d_r),
                   clip_heads=jnp.bool_(config.clipping != "none"),
-                  ungrounded=jnp.bool_(config.clipping == "ungrounded"))
+                  ungrounded=jnp.bool_(config.clipping == "ungrounded"),
+                  real_state_full=jnp.bool_(config.depth_weighting == "real_state_full"),
+                  encoder_model_gradients=jnp.bool_(config.encoder_model_gradients),
+                  standardize_reward_target=jnp.bool_(config.reward_target == "standardized"))
     return HyperParams(**values)
 
 
@@ -425,6 +464,8 @@ class ProgramShape(typing.NamedTuple):
     num_states: int  # abstract states s^0..s^{S-1} rolled out: the largest num_states of the agents
     use_reward: bool  # some agent trains the reward head (d_r > 0)
     ungrounded: bool  # some agent needs the ungrounded references
+    real_state_full: bool  # some agent weighs the real state's terms in full
+    stop_encoder_gradients: bool  # some agent keeps depth >= 1 terms from training the encoder
 
 
 def program_shape(configs: typing.Sequence[Config]) -> ProgramShape:
@@ -432,6 +473,8 @@ def program_shape(configs: typing.Sequence[Config]) -> ProgramShape:
         num_states=max(c.num_states for c in configs),
         use_reward=any(c.depths[2] > 0 for c in configs),
         ungrounded=any(c.clipping == "ungrounded" for c in configs),
+        real_state_full=any(c.depth_weighting == "real_state_full" for c in configs),
+        stop_encoder_gradients=any(not c.encoder_model_gradients for c in configs),
     )
 
 

@@ -63,10 +63,20 @@ def rollout_states(
 
 def predict(
     net: Network, params, obs: jax.Array, actions: jax.Array, num_states: int, with_reward: bool,
-    unroll: bool = False,
+    unroll: bool = False, encoder_model_gradients: bool | jax.Array = True,
 ) -> Predictions:
-    """Encode obs [B, O], roll out along actions [B, S, A], and evaluate the heads on every state."""
-    states = rollout_states(net, params, net.encode(params, obs), actions, num_states, unroll)
+    """Encode obs [B, O], roll out along actions [B, S, A], and evaluate the heads on every state.
+
+    encoder_model_gradients (a bool, or a traced one): when false, the states s^1.. are rolled out from
+    stop_gradient(s^0), so terms at depths >= 1 train the transition and the heads but not the encoder.
+    """
+    s0 = net.encode(params, obs)
+    if encoder_model_gradients is True:
+        states = rollout_states(net, params, s0, actions, num_states, unroll)
+    else:
+        model_s0 = jnp.where(encoder_model_gradients, s0, jax.lax.stop_gradient(s0))
+        later = rollout_states(net, params, model_s0, actions, num_states, unroll)[:, 1:]
+        states = jnp.concatenate([s0[:, None], later], axis=1)
     return Predictions(
         states=states,
         mean=net.policy_mean(params, states),

@@ -61,6 +61,10 @@ class LossParams(NamedTuple):
     d_v: jax.Array  # int: value terms at depths i <= d_v
     d_r: jax.Array  # int: reward terms at depths i < d_r
     clip_heads: jax.Array  # bool: False for the 'none' scheme (value and reward heads unclipped)
+    # bool: the depth-0 term at full weight plus the mean of the deeper ones (a Python False skips the choice)
+    real_state_full: jax.Array | bool = False
+    # bool: depth >= 1 terms train the encoder (a Python True skips the choice)
+    encoder_model_gradients: jax.Array | bool = True
 
     @classmethod
     def from_hyperparams(cls, hp) -> LossParams:
@@ -92,23 +96,23 @@ def regression_loss(error: jax.Array, kind: str) -> jax.Array:
     return 0.5 * jnp.square(quadratic) + (abs_error - quadratic)
 
 
-# The ungrounded scheme weights both branches by pi_ref / pi_old, the old policy at a predicted state over the old
-# policy at the real one, which no clip bounds: where the two disagree strongly it overflows float32 (the likely
-# cause of a non-finite update seen on inverted_double_pendulum). Its log is capped here; e^20 still lets such a
-# sample dominate the (norm-clipped) gradient. Grounded and unclipped pass pi_ref = pi_old, a weight of exactly 1:
-# unchanged.
-MAX_LOG_WEIGHT = 20.0
-
-
 def clipped_surrogate(logp, logp_old, logp_ref, advantages, eps):
-    """max(-ratio A, -ratio_clip A) and whether the clipped branch was selected; elementwise."""
-    ref_ratio = jnp.exp(logp - logp_ref)
-    weight = jnp.exp(jnp.minimum(logp_ref - logp_old, MAX_LOG_WEIGHT))
-    ratio = ref_ratio * weight
-    ratio_clip = jnp.clip(ref_ratio, 1.0 - eps, 1.0 + eps) * weight
+    """max(-ratio A, -ratio_clip A) and whether the clipped branch was selected; elementwise.
+
+    ratio = pi / pi_old; ratio_clip = clip(pi / pi_ref, 1-eps, 1+eps) * pi_ref / pi_old. Neither factor is formed
+    where it can overflow: the ratio comes from its own log, and pi / pi_ref enters its exponential capped just above
+    the clip range (an ungrounded reference far from the taken action makes that log large; the cap does not move
+    the clipped value, and its gradient there is zero either way). pi_ref / pi_old cannot overflow for an action
+    sampled from pi_old: its log is at most |z|^2 / 2 for the sample's standard-normal noise z. With the grounded
+    reference (pi_ref = pi_old) this is PPO's clipped surrogate, bit for bit.
+    """
+    log_ref_ratio = logp - logp_ref
+    ratio = jnp.exp(logp - logp_old)
+    capped_ref_ratio = jnp.exp(jnp.minimum(log_ref_ratio, jnp.log1p(eps) + 1.0))
+    ratio_clip = jnp.clip(capped_ref_ratio, 1.0 - eps, 1.0 + eps) * jnp.exp(logp_ref - logp_old)
     unclipped, clipped = -ratio * advantages, -ratio_clip * advantages
     # Inside the clip range both branches are equal up to rounding: only outside can the clipped one be selected.
-    selected = (jnp.abs(ref_ratio - 1.0) > eps) & (clipped > unclipped)
+    selected = (jnp.abs(capped_ref_ratio - 1.0) > eps) & (clipped > unclipped)
     return jnp.maximum(unclipped, clipped), selected
 
 
@@ -124,6 +128,15 @@ def clipped_regression(prediction, reference, target, eps, kind: str, clip):
 def _per_sample_mean(values, weights):
     """Sum over depth divided by the number of valid terms: [B, S] -> [B]."""
     return jnp.sum(values * weights, axis=1) / jnp.maximum(jnp.sum(weights, axis=1), 1.0)
+
+
+def head_loss(values, weights, real_state_full):
+    """One head's per-sample loss over depth, [B, S] -> [B]: the mean of its valid terms, or (real_state_full, a
+    traced bool) the depth-0 term plus the mean of the valid deeper ones. Equal when a head has one term."""
+    if real_state_full is False:
+        return _per_sample_mean(values, weights)
+    deeper = _per_sample_mean(values[:, 1:], weights[:, 1:])
+    return jnp.where(real_state_full, values[:, 0] * weights[:, 0] + deeper, _per_sample_mean(values, weights))
 
 
 def _per_depth_mean(values, weights):
@@ -163,7 +176,8 @@ def ppn_loss(
     B, S = batch.mask.shape
     assert batch.actions.shape[:2] == (B, S) and settings.num_states == S, (batch.actions.shape, settings)
     pred = core.predict(
-        net, params["net"], batch.obs, batch.actions, settings.num_states, settings.use_reward, settings.unroll_depth
+        net, params["net"], batch.obs, batch.actions, settings.num_states, settings.use_reward, settings.unroll_depth,
+        loss_params.encoder_model_gradients,
     )
     log_std = jnp.broadcast_to(params.get("log_std", scheduled_log_std), pred.mean.shape[-1:])
 
@@ -173,14 +187,14 @@ def ppn_loss(
     )
     w_pi = depth_weights(batch.mask, loss_params.d_pi)
     entropy = distribution.entropy(log_std)
-    policy_loss = _per_sample_mean(policy_terms, w_pi) - loss_params.alpha_h * entropy
+    policy_loss = head_loss(policy_terms, w_pi, loss_params.real_state_full) - loss_params.alpha_h * entropy
 
     value_terms, value_clipped = clipped_regression(
         pred.value, batch.ref_value, batch.returns, loss_params.value_clip_eps, settings.regression,
         loss_params.clip_heads,
     )
     w_v = depth_weights(batch.mask, loss_params.d_v + 1)
-    value_loss = _per_sample_mean(value_terms, w_v)
+    value_loss = head_loss(value_terms, w_v, loss_params.real_state_full)
 
     total = policy_loss + loss_params.alpha_v * value_loss
     zeros = jnp.zeros(settings.num_states)
@@ -191,7 +205,7 @@ def ppn_loss(
             loss_params.clip_heads,
         )
         w_r = depth_weights(batch.mask, loss_params.d_r)
-        total = total + loss_params.alpha_r * _per_sample_mean(reward_terms, w_r)
+        total = total + loss_params.alpha_r * head_loss(reward_terms, w_r, loss_params.real_state_full)
         reward_metrics = dict(
             reward=_per_depth_mean(reward_terms, w_r),
             reward_clip_frac=_per_depth_mean(reward_clipped, w_r),

@@ -30,6 +30,10 @@ class PPNModel(nn.Module):
 
     action_size: int
     hidden_size: int = 128
+    project: bool = True  # TreeQN's unit-length projection of every abstract state
+
+    def _project(self, z):
+        return unit_length(z) if self.project else z
 
     def setup(self):
         h = self.hidden_size
@@ -43,14 +47,14 @@ class PPNModel(nn.Module):
         z = obs
         for layer in self.encoder_layers:
             z = jnp.tanh(layer(z))
-        return unit_length(z)
+        return self._project(z)
 
     def transition(self, s, a):
         """s' = P(z) after two residual layers z = z + tanh(W [z, a]): the change of the state is predicted."""
         z = s
         for layer in self.transition_layers:
             z = z + jnp.tanh(layer(jnp.concatenate([z, a], axis=-1)))
-        return unit_length(z)
+        return self._project(z)
 
     def policy_mean(self, s):
         return self.policy_head(s)
@@ -113,9 +117,9 @@ class Network(NamedTuple):
 
 
 @functools.cache  # one Network per shape, so programs built from it (evaluate.run_seeds) are compiled once
-def make_network(kind: str, action_size: int, hidden_size: int = 128) -> Network:
+def make_network(kind: str, action_size: int, hidden_size: int = 128, project_states: bool = True) -> Network:
     if kind == "ppn":
-        model = PPNModel(action_size=action_size, hidden_size=hidden_size)
+        model = PPNModel(action_size=action_size, hidden_size=hidden_size, project=project_states)
     elif kind == "baselines":
         model = BaselinesModel(action_size=action_size)
     else:

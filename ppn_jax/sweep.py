@@ -44,10 +44,31 @@ from typing import Any
 import yaml
 
 from ppn_jax import checkpoint, runlog
-from ppn_jax.config import Config, ConfigError, from_dict, program_key, validate
+from ppn_jax.config import PPN_DEFAULT_ALPHA_R, Config, ConfigError, from_dict, program_key, validate
 
 SPEC_KEYS = ("name", "results", "runs_dir", "share_programs", "ablation", "common", "tasks", "variants", "runs")
 ABLATION_KEYS = ("modes", "episodes")
+
+
+# Fields whose non-default values name a run (and label it in the analysis), with the name's part.
+OPTION_NAMES = {
+    "alpha_v": lambda v: f"av{v:g}",
+    "alpha_r": lambda v: f"ar{v:g}",
+    "depth_weighting": lambda v: "realfull",
+    "encoder_model_gradients": lambda v: "encstop",
+    "reward_target": lambda v: "rstd",
+    "regression_loss": lambda v: v,
+    "project_states": lambda v: "noproj",
+}
+
+
+def options(config: Config) -> dict[str, Any]:
+    """The fields of OPTION_NAMES that the config sets away from their defaults (alpha_r: away from PPN's 1.0)."""
+    default = Config()
+    out = {name: getattr(config, name) for name in OPTION_NAMES if getattr(config, name) != getattr(default, name)}
+    if "alpha_r" in out and (config.algo == "ppo2" or config.reward_coef == PPN_DEFAULT_ALPHA_R):
+        del out["alpha_r"]
+    return out
 
 
 def run_name(config: Config) -> str:
@@ -59,6 +80,8 @@ def run_name(config: Config) -> str:
             name += f"_{config.clipping}"
     if config.network != "ppn":
         name += f"_{config.network}"
+    for field_name, value in options(config).items():
+        name += f"_{OPTION_NAMES[field_name](value)}"
     return name
 
 
@@ -149,7 +172,8 @@ def write_result(spec: dict[str, Any], config: Config, summary: dict[str, Any]) 
     result = {
         "task": config.task, "algo": config.algo, "depth": None if config.algo == "ppo2" else d_pi,
         "depths": {"d_pi": d_pi, "d_v": d_v, "d_r": d_r}, "clipping": config.clipping if config.algo == "ppn"
-        else None, "network": config.network, "seeds": config.seeds, "steps": summary["env_steps"],
+        else None, "network": config.network, "options": options(config), "seeds": config.seeds,
+        "steps": summary["env_steps"],
         "final_return_by_seed": summary["final_return_by_seed"],
         "eval_return_by_seed": summary.get("eval_return_by_seed"),
         "curves": learning_curves(rows), "summary": summary,

@@ -89,7 +89,7 @@ def make_train(config: Config, shared_with: tuple[Config, ...] = ()) -> Trainer:
     shape = program_shape((config, *shared_with))
     env = envs.make_env(config.task)
     obs_size, action_size = envs.observation_size(env), env.action_size
-    net = make_network(config.network, action_size, config.hidden_size)
+    net = make_network(config.network, action_size, config.hidden_size, config.project_states)
     optimizer = optax.scale_by_adam(eps=1e-5)
     num_states, use_reward = shape.num_states, shape.use_reward
     settings = losses.LossSettings(num_states, use_reward, config.regression_loss, config.unroll_depth)
@@ -134,6 +134,10 @@ def make_train(config: Config, shared_with: tuple[Config, ...] = ()) -> Trainer:
         if config.normalize_advantages:
             advantages = (advantages - jnp.mean(advantages)) / (jnp.std(advantages) + 1e-8)
         reward_old = net.reward(p, encoded, traj.action) if use_reward else jnp.zeros_like(values)
+        reward_targets = rewards
+        if use_reward:
+            standardized = (rewards - jnp.mean(rewards)) / (jnp.std(rewards) + 1e-8)
+            reward_targets = jnp.where(hp.standardize_reward_target, standardized, rewards)
 
         def win(x):
             return targets.windows(x, num_states)
@@ -153,7 +157,7 @@ def make_train(config: Config, shared_with: tuple[Config, ...] = ()) -> Trainer:
             actions=actions,
             advantages=win(advantages),
             returns=win(returns),
-            rewards=win(rewards),
+            rewards=win(reward_targets),
             logp_old=logp_old,
             mask=targets.mask_windows(traj.step.terminated | traj.step.truncated, num_states),
             ref_logp=refs[0],
@@ -166,6 +170,10 @@ def make_train(config: Config, shared_with: tuple[Config, ...] = ()) -> Trainer:
         """K epochs of shuffled minibatches; returns new params, optimiser state and mean metrics."""
         hp = state.hparams
         loss_params = losses.LossParams.from_hyperparams(hp)
+        if not shape.real_state_full:  # no agent of the program chooses: the plain mean, without a select
+            loss_params = loss_params._replace(real_state_full=False)
+        if not shape.stop_encoder_gradients:
+            loss_params = loss_params._replace(encoder_model_gradients=True)
         grad_fn = jax.grad(losses.ppn_loss, has_aux=True)
 
         def minibatch_step(carry, minibatch):

@@ -1,5 +1,5 @@
-"""Plain NumPy (float64) versions of the PPN network and loss, written from ../shared/design/ppn-spec.md with loops,
-to hold the JAX code to the spec's formulas."""
+"""Plain NumPy (float64) versions of the PPN network and loss, written with loops from the formulas in docs/ppn.md,
+to hold the JAX code to them."""
 
 import math
 
@@ -51,7 +51,19 @@ def squared(e):
     return 0.5 * e * e
 
 
-def ppn_loss(P, batch, log_std, d_pi, d_v, d_r, eps, eps_v, eps_r, alpha_v, alpha_r, alpha_h, h, clip_heads=True):
+def head(terms, real_state_full):
+    """A head's per-sample loss from its valid terms [(depth, term)]: their mean, or the depth-0 term plus the mean
+    of the deeper ones."""
+    if not terms:
+        return 0.0
+    if not real_state_full:
+        return sum(t for _, t in terms) / len(terms)
+    deeper = [t for i, t in terms if i > 0]
+    return sum(t for i, t in terms if i == 0) + (sum(deeper) / len(deeper) if deeper else 0.0)
+
+
+def ppn_loss(P, batch, log_std, d_pi, d_v, d_r, eps, eps_v, eps_r, alpha_v, alpha_r, alpha_h, h, clip_heads=True,
+             real_state_full=False):
     """The minibatch loss and its per-sample terms, one sample and one depth at a time."""
     b = {k: np.asarray(v, np.float64) for k, v in batch._asdict().items()}
     log_std = np.broadcast_to(np.asarray(log_std, np.float64), b["actions"].shape[-1:])
@@ -62,7 +74,7 @@ def ppn_loss(P, batch, log_std, d_pi, d_v, d_r, eps, eps_v, eps_r, alpha_v, alph
         states = [encode(P, b["obs"][n])]
         for i in range(S - 1):
             states.append(transition(P, states[-1], b["actions"][n, i]))
-        terms, count = 0.0, 0
+        terms = []
         for i in range(d_pi):
             if b["mask"][n, i]:
                 logp = log_prob(b["actions"][n, i], mean(P, states[i]), log_std)
@@ -70,26 +82,22 @@ def ppn_loss(P, batch, log_std, d_pi, d_v, d_r, eps, eps_v, eps_r, alpha_v, alph
                 ref = b["ref_logp"][n, i]
                 ratio_clip = min(max(math.exp(logp - ref), 1 - eps), 1 + eps) * math.exp(ref - b["logp_old"][n, i])
                 adv = b["advantages"][n, i]
-                terms += max(-ratio * adv, -ratio_clip * adv)
-                count += 1
-        loss = terms / count - alpha_h * entropy
-        terms, count = 0.0, 0
+                terms.append((i, max(-ratio * adv, -ratio_clip * adv)))
+        loss = head(terms, real_state_full) - alpha_h * entropy
+        terms = []
         for i in range(d_v + 1):
             if b["mask"][n, i]:
                 v, ref, target = value(P, states[i]), b["ref_value"][n, i], b["returns"][n, i]
                 v_clip = ref + min(max(v - ref, -eps_v), eps_v)
-                terms += max(h(v - target), h(v_clip - target)) if clip_heads else h(v - target)
-                count += 1
-        loss += alpha_v * terms / count
-        terms, count = 0.0, 0
+                terms.append((i, max(h(v - target), h(v_clip - target)) if clip_heads else h(v - target)))
+        loss += alpha_v * head(terms, real_state_full)
+        terms = []
         for i in range(d_r):
             if b["mask"][n, i]:
                 r = reward(P, states[i], b["actions"][n, i])
                 ref, target = b["ref_reward"][n, i], b["rewards"][n, i]
                 r_clip = ref + min(max(r - ref, -eps_r), eps_r)
-                terms += max(h(r - target), h(r_clip - target)) if clip_heads else h(r - target)
-                count += 1
-        if count:
-            loss += alpha_r * terms / count
+                terms.append((i, max(h(r - target), h(r_clip - target)) if clip_heads else h(r - target)))
+        loss += alpha_r * head(terms, real_state_full)
         total += loss
     return total / B

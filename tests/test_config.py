@@ -1,6 +1,7 @@
 """Config: every validation error is one sentence naming the field, with exit code 2, before anything compiles."""
 
 import os
+import re
 import subprocess
 import sys
 
@@ -82,8 +83,14 @@ def test_traced_fields_and_the_variants_readings_are_exactly_the_hyperparameters
 def test_runs_differing_only_in_variant_and_traced_fields_share_a_program():
     ppo2, ppn = cfg.Config(algo="ppo2"), cfg.Config(depth=5, clipping="ungrounded", learning_rate=1e-3, seeds=3)
     cfg.check_shareable([ppo2, ppn])
-    assert cfg.program_shape([ppo2]) == cfg.ProgramShape(num_states=1, use_reward=False, ungrounded=False)
-    assert cfg.program_shape([ppo2, ppn]) == cfg.ProgramShape(num_states=6, use_reward=True, ungrounded=True)
+    assert cfg.program_shape([ppo2]) == cfg.ProgramShape(num_states=1, use_reward=False, ungrounded=False,
+                                                         real_state_full=False, stop_encoder_gradients=False)
+    assert cfg.program_shape([ppo2, ppn]) == cfg.ProgramShape(num_states=6, use_reward=True, ungrounded=True,
+                                                              real_state_full=False, stop_encoder_gradients=False)
+    ablations = [ppn.replace(depth_weighting="real_state_full"), ppn.replace(encoder_model_gradients=False)]
+    cfg.check_shareable([ppo2, *ablations])
+    shape = cfg.program_shape([ppo2, *ablations])
+    assert shape.real_state_full and shape.stop_encoder_gradients
     with pytest.raises(cfg.ConfigError, match="num_envs=32 differs from 64"):
         cfg.check_shareable([ppo2, ppn.replace(num_envs=32)])
 
@@ -109,3 +116,17 @@ def test_guide_documents_every_field_with_its_default():
     defaults = cfg.Config()
     for name in cfg.FIELDS:
         assert f"| `{name}` | `{getattr(defaults, name)!r}` |" in readme, name
+
+
+@pytest.mark.parametrize(("changes", "message"), [
+    (dict(algo="ppo2", depth_weighting="real_state_full"), "depth_weighting='real_state_full' is not accepted with "
+     "algo=ppo2"),
+    (dict(algo="ppo2", encoder_model_gradients=False), "encoder_model_gradients=False is not accepted with algo=ppo2"),
+    (dict(algo="ppo2", reward_target="standardized"), "reward_target='standardized' is not accepted with algo=ppo2"),
+    (dict(depth_weighting="last"), "depth_weighting='last' is not accepted; expected one of mean, real_state_full"),
+    (dict(reward_target="raw"), "reward_target='raw' is not accepted; expected one of scaled, standardized"),
+])
+def test_objective_ablations_are_validated(changes, message):
+    with pytest.raises(cfg.ConfigError, match=re.escape(message)):
+        cfg.validate(cfg.Config(**changes))
+    cfg.validate(cfg.Config(algo="ppo2", project_states=False))  # the projection is PPO2's encoder's too

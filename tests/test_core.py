@@ -46,3 +46,15 @@ def test_unrolled_depth_rollout_equals_the_scan():
     scanned = core.rollout_states(net, params, s0, actions, 4)
     unrolled = core.rollout_states(net, params, s0, actions, 4, unroll=True)
     np.testing.assert_allclose(unrolled, scanned, rtol=1e-6, atol=1e-7)
+
+
+def test_projection_can_be_turned_off():
+    obs, action = jnp.ones((4, 5)), jnp.ones((4, 3))
+    norms = {}
+    for project in (True, False):
+        net = make_network("ppn", 3, hidden_size=16, project_states=project)
+        params = net.init(jax.random.PRNGKey(0), jnp.zeros(5), jnp.zeros(3))
+        s = net.encode(params, obs)
+        norms[project] = (jnp.linalg.norm(s, axis=-1), jnp.linalg.norm(net.transition(params, s, action), axis=-1))
+    np.testing.assert_allclose(np.asarray(norms[True]), 1.0, rtol=1e-6)
+    assert float(jnp.max(jnp.abs(norms[False][0] - 1.0))) > 0.1 and float(jnp.max(jnp.abs(norms[False][1] - 1.0))) > 0.1

@@ -13,10 +13,10 @@ OBS, ACT, B = 5, 3, 6
 COEFS = (0.2, 0.15, 0.25, 0.5, 1.0, 0.01)  # clip_eps, value_clip_eps, reward_clip_eps, alpha_v, alpha_r, alpha_h
 
 
-def loss_params(d_pi, d_v, d_r, clip_heads=True):
-    """The traced loss parameters of a test: COEFS and the given depths."""
+def loss_params(d_pi, d_v, d_r, clip_heads=True, real_state_full=False, encoder_model_gradients=True):
+    """The traced loss parameters of a test: COEFS, the given depths and choices."""
     return losses.LossParams(*(jnp.float32(x) for x in COEFS), jnp.int32(d_pi), jnp.int32(d_v), jnp.int32(d_r),
-                             jnp.bool_(clip_heads))
+                             jnp.bool_(clip_heads), jnp.bool_(real_state_full), jnp.bool_(encoder_model_gradients))
 
 
 def setup(num_states, seed=0, noise=0.3):
@@ -49,35 +49,62 @@ def setup(num_states, seed=0, noise=0.3):
 @pytest.mark.parametrize("regression", ["huber", "squared"])
 @pytest.mark.parametrize("clip_heads", [True, False])
 @pytest.mark.parametrize("depths", [(2, 2, 2), (3, 1, 2), (1, 0, 0)])
-def test_ppn_loss_matches_numpy_reference(depths, clip_heads, regression):
+@pytest.mark.parametrize("real_state_full", [False, True], ids=["mean", "real_state_full"])
+def test_ppn_loss_matches_numpy_reference(depths, clip_heads, regression, real_state_full):
     d_pi, d_v, d_r = depths
     num_states = max(d_pi, d_v + 1, d_r)
     net, params, batch, log_std = setup(num_states)
     settings = losses.LossSettings(num_states, True, regression)
-    loss, metrics = losses.ppn_loss(params, batch, log_std, net, settings, loss_params(d_pi, d_v, d_r, clip_heads))
+    loss, metrics = losses.ppn_loss(params, batch, log_std, net, settings,
+                                    loss_params(d_pi, d_v, d_r, clip_heads, real_state_full))
     want = reference.ppn_loss(
         params["net"]["params"], batch, log_std, d_pi, d_v, d_r, *COEFS,
         h=reference.huber if regression == "huber" else reference.squared, clip_heads=clip_heads,
+        real_state_full=real_state_full,
     )
     np.testing.assert_allclose(float(loss), want, rtol=2e-5, atol=1e-6)
     assert metrics.policy.shape == (num_states,)
 
 
-def test_ungrounded_weight_is_capped_and_grounded_terms_are_untouched():
-    """pi_ref / pi_old far beyond float32 (log 200) gives finite terms and gradients; with pi_ref = pi_old the
-    surrogate is PPO's clipped one, bit for bit."""
-    logp = jnp.array([-1.0, 0.5, -0.2])
-    logp_old, adv = jnp.array([-1.1, 0.3, 0.1]), jnp.array([1.0, -2.0, -0.5])
+def test_ungrounded_ratio_far_from_its_reference_is_finite_and_exact():
+    """A 1-D action with std 0.3 whose old predicted-state mean lies 4.3 away (14 standard deviations): written as
+    a product, pi / pi_ref overflows and pi_ref / pi_old underflows. Loss, gradient and ratio stay exact."""
+    log_std = jnp.log(jnp.array([0.3]))
+    action, old_mean, ref_mean = jnp.array([[0.0]]), jnp.array([[0.0]]), jnp.array([[4.3]])
+    logp_old = distribution.log_prob(action, old_mean, log_std)
+    logp_ref = distribution.log_prob(action, ref_mean, log_std)
+    adv = jnp.array([-1.5])  # with A < 0 the max keeps the unclipped term, which the overflow turned into NaN
+
+    def surrogate(mean):
+        logp = distribution.log_prob(action, mean, log_std)
+        return losses.clipped_surrogate(logp, logp_old, logp_ref, adv, 0.2)[0]
+
+    new_mean = jnp.array([[-0.003]])  # pi / pi_old = exp(0.003^2 / (2 * 0.09)) * ... ~ 1.0000
+    assert float(logp_ref[0] - logp_old[0]) < -100  # the regime: e^-100 underflows float32
+    term = surrogate(new_mean)
+    grad = jax.grad(lambda m: jnp.sum(surrogate(m)))(new_mean)
+    assert bool(jnp.all(jnp.isfinite(term))) and bool(jnp.all(jnp.isfinite(grad)))
+    ratio = jnp.exp(distribution.log_prob(action, new_mean, log_std) - logp_old)
+    # The clipped ratio is 1.2 * e^-102, so the max picks the unclipped term: -ratio A, exactly.
+    np.testing.assert_array_equal(np.asarray(term), np.asarray(-ratio * adv))
+    # d(-ratio A)/d mean = -A ratio (a - mean) / std^2
+    np.testing.assert_allclose(np.asarray(grad).ravel(), 1.5 * np.asarray(ratio) * 0.003 / 0.09, rtol=1e-5)
+
+
+def test_grounded_and_unclipped_surrogates_are_ppo_bit_for_bit():
+    """With pi_ref = pi_old the surrogate and its gradient are PPO's clipped ones, bit for bit."""
+    logp = jnp.array([-1.0, 0.5, -0.2, 0.9])
+    logp_old, adv = jnp.array([-1.1, 0.3, 0.1, -0.8]), jnp.array([1.0, -2.0, -0.5, 1.0])
 
     def surrogate(lp, ref):
-        return losses.clipped_surrogate(lp, logp_old, ref, adv, 0.2)[0]
+        return jnp.sum(losses.clipped_surrogate(lp, logp_old, ref, adv, 0.2)[0])
 
-    huge_ref = logp_old + 200.0
-    assert bool(jnp.all(jnp.isfinite(surrogate(logp, huge_ref))))
-    assert bool(jnp.all(jnp.isfinite(jax.grad(lambda lp: jnp.sum(surrogate(lp, huge_ref)))(logp))))
-    ratio = jnp.exp(logp - logp_old)
-    ppo = jnp.maximum(-ratio * adv, -jnp.clip(ratio, 0.8, 1.2) * adv)
-    np.testing.assert_array_equal(np.asarray(surrogate(logp, logp_old)), np.asarray(ppo))
+    def ppo(lp):
+        ratio = jnp.exp(lp - logp_old)
+        return jnp.sum(jnp.maximum(-ratio * adv, -jnp.clip(ratio, 0.8, 1.2) * adv))
+
+    np.testing.assert_array_equal(np.asarray(surrogate(logp, logp_old)), np.asarray(ppo(logp)))
+    np.testing.assert_array_equal(np.asarray(jax.grad(surrogate)(logp, logp_old)), np.asarray(jax.grad(ppo)(logp)))
 
 
 def ppo2_loss(params, net, obs, actions, advantages, returns, logp_old, value_old, log_std, eps, vf_coef):
@@ -202,3 +229,23 @@ def test_grounded_and_ungrounded_references_coincide_at_depth_zero_and_differ_be
     for g, u in zip(grounded, ungrounded, strict=True):
         np.testing.assert_allclose(np.asarray(g[:, 0]), np.asarray(u[:, 0]), rtol=1e-5, atol=1e-6)
         assert float(jnp.min(jnp.abs(g[: T - S, 1:] - u[: T - S, 1:]))) > 0.0
+
+
+def test_stopped_encoder_gradients_leave_the_encoder_to_the_real_state_terms():
+    """With the real state's terms at full weight and model gradients stopped at the encoder, the encoder's gradient
+    is that of the depth-0 terms alone (d_pi=1, d_v=0, d_r=1), while the transition still learns from depth >= 1."""
+    net, params, batch, log_std = setup(3)
+    settings = losses.LossSettings(3, True, "huber")
+
+    def grads(lp):
+        return jax.grad(lambda p: losses.ppn_loss(p, batch, log_std, net, settings, lp)[0])(params)["net"]["params"]
+
+    stopped = grads(loss_params(2, 2, 2, real_state_full=True, encoder_model_gradients=False))
+    real_only = grads(loss_params(1, 0, 1, real_state_full=True))
+    for layer in ("encoder_layers_0", "encoder_layers_1"):
+        for a, b in zip(jax.tree.leaves(stopped[layer]), jax.tree.leaves(real_only[layer]), strict=True):
+            np.testing.assert_allclose(np.asarray(a), np.asarray(b), rtol=1e-5, atol=1e-7)
+    through = grads(loss_params(2, 2, 2, real_state_full=True))
+    encoder_change = through["encoder_layers_0"]["kernel"] - real_only["encoder_layers_0"]["kernel"]
+    assert float(jnp.max(jnp.abs(encoder_change))) > 1e-4
+    assert float(jnp.max(jnp.abs(stopped["transition_layers_0"]["kernel"]))) > 1e-4

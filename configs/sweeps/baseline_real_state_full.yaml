@@ -1,0 +1,8 @@
+# The baseline comparison's variant row: PPN d=2 with the real state's terms at full weight and the deeper terms
+# averaged (depth_weighting: real_state_full), beside the paper's PPN; same settings otherwise. Its results join the
+# baseline experiment's tables (same name), where each run is tested against that task's PPO2 and PPN d=2.
+name: baseline
+common: {total_steps: 1000000, seeds: 15, eval_episodes: 10, algo: ppn, depth: 2, depth_weighting: real_state_full}
+tasks: [inverted_pendulum, hopper, walker2d, swimmer, halfcheetah, humanoid, ant]
+runs:
+  - {task: inverted_double_pendulum, seeds: 5}

@@ -1,0 +1,20 @@
+# Why PPN trails PPO2 on hopper: ablations of PPN's objective, 5 seeds, 1M steps, PPO2 and PPN d=2 as controls.
+# Runs that differ only in variant and traced fields share one compiled program; the squared-loss and
+# projection-off runs change static fields and train in two more programs.
+name: hopper_gap
+common: {task: hopper, total_steps: 1000000, seeds: 5}
+runs:
+  - {algo: ppo2}
+  - {algo: ppn, depth: 2}
+  - {algo: ppn, d_pi: 1, d_v: 0, d_r: 1}                  # PPN with PPO2's value loss
+  - {algo: ppn, depth: 1, alpha_v: 1.0}                   # the real state's value term at PPO2's weight
+  - {algo: ppn, d_pi: 1, d_v: 2, d_r: 2}                  # no policy term at depth 1
+  - {algo: ppn, depth: 2, depth_weighting: real_state_full}
+  - {algo: ppn, depth: 2, encoder_model_gradients: false}
+  - {algo: ppn, depth: 2, alpha_r: 10}
+  - {algo: ppn, depth: 2, alpha_r: 100}
+  - {algo: ppn, depth: 2, reward_target: standardized}
+  - {algo: ppo2, regression_loss: squared}
+  - {algo: ppn, depth: 2, regression_loss: squared}
+  - {algo: ppo2, project_states: false}
+  - {algo: ppn, depth: 2, project_states: false}
