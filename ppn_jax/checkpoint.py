@@ -8,19 +8,26 @@ that looks like a checkpoint; only committed steps are listed.
 
 from __future__ import annotations
 
+import contextlib
+import hashlib
+import logging
 import os
+import re
 import sys
 import threading
+from collections.abc import Iterator
 from typing import Any, NoReturn
 
 import jax
+import numpy as np
 import orbax.checkpoint as ocp
 
 from ppn_jax.config import Config, to_dict
+from ppn_jax.rundir import RunDirError, describe_os_error
 
 CHECKPOINT_DIR = "checkpoints"
 _ABANDONED_READ = "_read_array_index_and_device_put"
-_failed_read = False  # set once a restore here has raised
+_abandoned_io = False  # set once a restore or a save here has failed, leaving orbax's other reads or writes behind
 
 
 def is_abandoned_read(unraisable) -> bool:
@@ -47,9 +54,9 @@ class _HideAbandonedReads:
 
 
 def exit_command(code: int) -> NoReturn:
-    """End a command with `code`; after a failed restore (see is_abandoned_read and _read) without the interpreter's
-    shutdown, flushing our own output first."""
-    if _failed_read:
+    """End a command with `code`; after a failed restore or save (see is_abandoned_read, _read and _quiet_failures)
+    without the interpreter's shutdown, flushing our own output first."""
+    if _abandoned_io:
         sys.stdout.flush()
         sys.stderr.flush()
         os._exit(code)
@@ -124,21 +131,85 @@ def nest(flat: dict[str, Any]) -> dict[str, Any]:
     return out
 
 
+@contextlib.contextmanager
+def _quiet_failures() -> Iterator[None]:
+    """While saving: a refused write is reported once, as our RunDirError, so orbax's own error logs and the errors
+    of the concurrent writes it abandons (which would print tracebacks, some at the interpreter's shutdown) are held
+    back: after a failure the hook stays, and exit_command skips the shutdown."""
+    global _abandoned_io
+    absl = logging.getLogger("absl")
+    previous = absl.level, sys.unraisablehook, threading.excepthook
+    absl.setLevel(logging.CRITICAL)
+    sys.unraisablehook = lambda unraisable: None
+    threading.excepthook = lambda args: None  # orbax's writer thread: its error reaches us through the save
+    try:
+        yield
+    except BaseException:
+        _abandoned_io = True
+        raise
+    else:
+        sys.unraisablehook = previous[1]
+    finally:
+        absl.setLevel(previous[0])
+        threading.excepthook = previous[2]
+
+
+def checksums(flat: dict[str, Any]) -> dict[str, str]:
+    """{name: SHA-256 of the array's dtype, shape and bytes} of a flattened state, as saved beside it."""
+    out = {}
+    for name, leaf in flat.items():
+        array = np.ascontiguousarray(jax.device_get(leaf))
+        digest = hashlib.sha256(f"{array.dtype.str}{array.shape}".encode())
+        digest.update(array.tobytes())
+        out[name] = digest.hexdigest()
+    return out
+
+
+_TENSORSTORE_OS_ERROR = re.compile(r"os_error_code='(\d+)'")
+_TENSORSTORE_FILE = re.compile(r'(?:local file|Failed writing:|Error writing)\s*"([^"]+)"')
+
+
+def _os_error_in(e: BaseException | None) -> OSError | None:
+    """The file system's error behind an exception, if any: an OSError in its chain, or TensorStore's report of one
+    (orbax's array writer raises ValueError("... [os_error_code='28']") for a full disk)."""
+    seen = set()
+    while e is not None and id(e) not in seen:
+        if isinstance(e, OSError):
+            return e
+        code = _TENSORSTORE_OS_ERROR.search(str(e))
+        if code:
+            files = _TENSORSTORE_FILE.findall(str(e))
+            return OSError(int(code[1]), os.strerror(int(code[1])), files[-1] if files else None)
+        seen.add(id(e))
+        e = e.__cause__ or e.__context__
+    return None
+
+
 class Saver:
-    """Saves every few iterations, keeping the last `keep` checkpoints."""
+    """Saves every few iterations, keeping the last `keep` checkpoints, each with the checksums of its arrays."""
 
     def __init__(self, run_dir: str, keep: int):
         self._run_dir = run_dir
-        self._manager = _manager(run_dir, keep, read_only=False)
+        try:
+            self._manager = _manager(run_dir, keep, read_only=False)
+        except OSError as e:
+            raise RunDirError(f"cannot create the checkpoint folder {describe_os_error(e)}.") from None
 
     def save(self, iteration: int, state, meta: dict[str, Any]) -> None:
-        """Save and wait; CheckpointError if orbax did not commit the step (the run must not say it saved)."""
-        self._manager.save(
-            iteration,
-            args=ocp.args.Composite(state=ocp.args.StandardSave(flatten(state)), meta=ocp.args.JsonSave(meta)),
-            force=True,
-        )
-        self._manager.wait_until_finished()
+        """Save and wait. RunDirError (one sentence) if the file system refused a write, CheckpointError if orbax
+        did not commit the step: either way the run must not say it saved, and older checkpoints stay."""
+        flat = flatten(state)
+        meta = {**meta, "checksums": checksums(flat)}
+        try:
+            with _quiet_failures():
+                self._manager.save(iteration, args=ocp.args.Composite(
+                    state=ocp.args.StandardSave(flat), meta=ocp.args.JsonSave(meta)), force=True)
+                self._manager.wait_until_finished()
+        except Exception as e:  # orbax raises its own kinds around the file system's errors
+            os_error = _os_error_in(e)
+            if os_error is None:
+                raise
+            raise RunDirError(f"could not save checkpoint {iteration} ({describe_os_error(os_error)})") from None
         if not os.path.isdir(os.path.join(checkpoint_dir(self._run_dir), str(iteration))):
             raise CheckpointError(f"checkpoint {iteration} in {checkpoint_dir(self._run_dir)} was not committed; "
                                   "the newest committed checkpoint stays the one to resume from.")
@@ -170,27 +241,49 @@ def latest_iteration(run_dir: str) -> int:
     return steps[-1]
 
 
-def _read(run_dir: str, iteration: int, read, failure: str = "cannot be read"):
+def corrupt(run_dir: str, iteration: int, detail: str) -> CheckpointError:
+    """The CheckpointError of a damaged checkpoint, offering the previous committed one."""
+    folder = os.path.join(checkpoint_dir(run_dir), str(iteration))
+    earlier = [i for i in saved_iterations(run_dir) if i < iteration]
+    offer = (f"the previous checkpoint is {earlier[-1]}: move {folder} out of the way to resume from it"
+             if earlier else "there is no earlier checkpoint to resume from")
+    return CheckpointError(f"checkpoint {iteration} in {checkpoint_dir(run_dir)} is damaged ({detail}); {offer}.")
+
+
+def _read(run_dir: str, iteration: int, read):
     """read(manager) on a read-only manager; a damaged checkpoint becomes one CheckpointError sentence."""
-    global _failed_read
+    global _abandoned_io
     manager = _manager(run_dir, None, read_only=True)
     previous_hook = sys.unraisablehook
     sys.unraisablehook = _HideAbandonedReads(previous_hook)  # a failing read leaves the others behind at once
     try:
         result = read(manager)
+    except CheckpointError:
+        raise
     except Exception as e:  # orbax raises many kinds for damaged files
         # Keep the hook, and let exit_command skip the interpreter's shutdown, which would print the rest of the
         # abandoned reads' errors (never-awaited coroutines, asyncio's "exception was never retrieved").
-        _failed_read = True
+        _abandoned_io = True
         detail = f": {str(e).splitlines()[0][:160]}" if str(e) else ""
-        raise CheckpointError(
-            f"checkpoint {iteration} in {checkpoint_dir(run_dir)} {failure} ({type(e).__name__}{detail}); "
-            "it may be truncated or corrupt."
-        ) from None
+        raise corrupt(run_dir, iteration, f"{type(e).__name__}{detail}") from None
     finally:
         manager.close()
     sys.unraisablehook = previous_hook
     return result
+
+
+def verify(run_dir: str, iteration: int, flat: dict[str, Any], meta: dict[str, Any]) -> None:
+    """CheckpointError unless every restored array matches the checksum saved with it. A checkpoint saved without
+    checksums passes: there is nothing to check it against."""
+    saved = meta.get("checksums")
+    if saved is None:
+        return
+    if set(saved) != set(flat):
+        missing = sorted(set(saved) ^ set(flat))[0]
+        raise corrupt(run_dir, iteration, f"array {missing} is in its checksums or its data, not both")
+    for name, digest in checksums(flat).items():
+        if digest != saved[name]:
+            raise corrupt(run_dir, iteration, f"array {name} does not match its checksum")
 
 
 def read_meta(run_dir: str, iteration: int) -> dict[str, Any]:
@@ -220,17 +313,26 @@ def restore_flat(run_dir: str, iteration: int) -> dict[str, Any]:
         target = {name: jax.ShapeDtypeStruct(m.shape, m.dtype, sharding=device) for name, m in saved.items()}
         return manager.restore(iteration, args=ocp.args.Composite(state=ocp.args.StandardRestore(target))).state
 
-    return _read(run_dir, iteration, read)
+    flat = _read(run_dir, iteration, read)
+    verify(run_dir, iteration, flat, read_meta(run_dir, iteration))
+    return flat
 
 
 def restore_state(run_dir: str, iteration: int, abstract_state):
     """The state of a checkpoint, in the structure of `abstract_state` (from jax.eval_shape). Reads only."""
 
     def read(manager):
-        target = ocp.args.StandardRestore(flatten(abstract_state))
-        return unflatten(manager.restore(iteration, args=ocp.args.Composite(state=target)).state, abstract_state)
+        saved = set(manager.item_metadata(iteration)["state"])
+        wanted = flatten(abstract_state)
+        if set(wanted) != saved:
+            name = sorted(set(wanted) ^ saved)[0]
+            raise CheckpointError(f"checkpoint {iteration} in {run_dir} holds another training state than this "
+                                  f"version of ppn_jax trains ({name} is in one, not the other).")
+        return manager.restore(iteration, args=ocp.args.Composite(state=ocp.args.StandardRestore(wanted))).state
 
-    state = _read(run_dir, iteration, read, failure="cannot be restored")
+    flat = _read(run_dir, iteration, read)
+    verify(run_dir, iteration, flat, read_meta(run_dir, iteration))
+    state = unflatten(flat, abstract_state)
     for a, b in zip(jax.tree.leaves(state), jax.tree.leaves(abstract_state), strict=True):
         if a.shape != b.shape or a.dtype != b.dtype:
             raise CheckpointError(f"checkpoint {iteration} in {run_dir} does not match this run's shapes.")

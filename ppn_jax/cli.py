@@ -1,19 +1,23 @@
 """The training command: `python train.py [--config FILE] [--FIELD VALUE ...]` or `--resume RUN_DIR`.
 
 Every config field is an option (its help text is the field's docstring). A bad value or an unusable run
-directory ends the program with one sentence on stderr and exit code 2, before anything is compiled or written.
-Exit code 1: training stopped at a non-finite loss or parameter. Ctrl-C or SIGTERM: a checkpoint is saved and the
-command exits with 0, saying how to resume.
+directory ends the program with one sentence on stderr and exit code 2, before anything is compiled or written; a
+new run refuses a directory that holds another unless `--overwrite` is given. Exit code 1: training stopped at a
+non-finite loss or parameter, or the file system refused a write (the message names the last good checkpoint).
+Ctrl-C or SIGTERM: a checkpoint is saved and the command exits with 0, saying how to resume.
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import os
 import sys
 from typing import NoReturn
 
 from ppn_jax.config import FIELDS, Config, ConfigError, coerce, field_help, field_kind, load_yaml, validate
+from ppn_jax.rundir import RunDirError, holds_run, resume_config
+from ppn_jax.runlog import run_path, strict
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -25,6 +29,9 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--config", metavar="FILE", help="YAML file of field: value; options below override it.")
     parser.add_argument("--resume", metavar="RUN_DIR",
                         help="Continue a run from its newest checkpoint (only a few fields may be overridden).")
+    parser.add_argument("--overwrite", action="store_true",
+                        help="Replace what the run directory holds with this new run (without it, a new run refuses "
+                        "a directory that holds one).")
     defaults = Config()
     for name in FIELDS:
         parser.add_argument(
@@ -35,20 +42,46 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
-def parse(argv: list[str] | None = None) -> tuple[Config, str | None]:
-    """(validated config, run directory to resume or None)."""
-    from ppn_jax.runner import resume_config
+def join_values(argv: list[str]) -> list[str]:
+    """`--field -1e-3` as `--field=-1e-3`: argparse takes a value starting with '-' for an option unless it looks
+    like a plain negative number, and '-1e-3' or '-inf' does not."""
+    out: list[str] = []
+    for token in argv:
+        if out and out[-1].startswith("--") and "=" not in out[-1] and token.startswith("-"):
+            try:
+                float(token)
+            except ValueError:
+                pass
+            else:
+                out[-1] = f"{out[-1]}={token}"
+                continue
+        out.append(token)
+    return out
 
-    args = vars(build_parser().parse_args(argv))
+
+def parse(argv: list[str] | None = None) -> tuple[Config, str | None, bool]:
+    """(validated config, run directory to resume or None, whether to overwrite the run directory)."""
+    argv = sys.argv[1:] if argv is None else argv
+    args = vars(build_parser().parse_args(join_values(argv)))
     config_file = args.pop("config", None)
     resume_dir = args.pop("resume", None)
+    overwrite = args.pop("overwrite", False)
     overrides = {name: coerce(name, value) for name, value in args.items()}
     if resume_dir is not None:
         if config_file:
             raise ConfigError("--config cannot be combined with --resume; the run's own config.yaml is used.")
-        return validate(resume_config(resume_dir, overrides)), resume_dir
-    config = load_yaml(config_file) if config_file else Config()
-    return validate(config.replace(**overrides)), None
+        if overwrite:
+            raise ConfigError("--overwrite cannot be combined with --resume, which continues the run it names.")
+        return validate(resume_config(resume_dir, overrides)), resume_dir, False
+    config = validate((load_yaml(config_file) if config_file else Config()).replace(**overrides))
+    if config.run_name is not None and not overwrite:  # before JAX loads; training claims the directory for good
+        path = run_path(config)
+        if os.path.exists(path) and not os.path.isdir(path):
+            raise RunDirError(f"run directory {path} is a file, not a directory.")
+        if holds_run(path):
+            raise RunDirError(f"run directory {path} already holds a run; resume it with --resume {path}, replace "
+                              "it with --overwrite, or choose another --run_name.")
+    return config, None, overwrite
 
 
 def exit_with(code: int) -> NoReturn:
@@ -62,25 +95,25 @@ def exit_with(code: int) -> NoReturn:
 
 def main(argv: list[str] | None = None) -> int:
     try:
-        config, resume_dir = parse(argv)
-    except ConfigError as e:
+        config, resume_dir, overwrite = parse(argv)
+    except (ConfigError, RunDirError) as e:
         print(f"error: {e}", file=sys.stderr)
         return 2
     from ppn_jax.checkpoint import CheckpointError, quiet_logs
-    from ppn_jax.runner import NonFiniteError, RunInterrupted, train_run
+    from ppn_jax.runner import NonFiniteError, RunInterrupted, WriteFailed, train_run
 
     quiet_logs()
 
     try:
-        summary = train_run(config, resume_dir)
-    except CheckpointError as e:
+        summary = train_run(config, resume_dir, overwrite=overwrite)
+    except (ConfigError, CheckpointError, RunDirError) as e:  # found before training: nothing was changed
         print(f"error: {e}", file=sys.stderr)
         return 2
-    except NonFiniteError as e:
+    except (NonFiniteError, WriteFailed) as e:
         print(f"error: {e}", file=sys.stderr)
         return 1
     except RunInterrupted as e:
         print(e, file=sys.stderr)
         return 0
-    print(json.dumps({k: summary[k] for k in ("run_dir", "mean_return", "std_return", "train_s")}))
+    print(json.dumps(strict({k: summary[k] for k in ("run_dir", "mean_return", "std_return", "train_s")})))
     return 0

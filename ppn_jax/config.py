@@ -17,6 +17,7 @@ the field, the value and what is accepted; the command turns that into exit code
 from __future__ import annotations
 
 import dataclasses
+import math
 import typing
 from dataclasses import dataclass, field
 from typing import Any
@@ -43,6 +44,8 @@ PARALLEL_MODES = ("auto", "seeds", "envs", "none")
 RESET_STATES = ("every_step", "per_segment")
 DEPTH_WEIGHTINGS = ("mean", "real_state_full")
 REWARD_TARGETS = ("scaled", "standardized")
+
+MAX_STEPS = 2**31 - 1  # env steps per agent: the training state counts them in int32
 
 # Defaults that depend on the algorithm: a PPN field left as None takes its value from here.
 PPN_DEFAULT_DEPTH = 2
@@ -166,7 +169,9 @@ class Config:
     seed: int = _field(0, "host", "Seed of the first agent; agent k uses seed + k.")
     seeds: int = _field(1, "host", "Independent agents trained in one compiled program (vmap over seeds).")
     run_dir: str = _field("runs", "host", "Folder under which each run gets its own directory.")
-    run_name: str | None = _field(None, "host", "Name of the run directory (default: task_algo_time).")
+    run_name: str | None = _field(
+        None, "host", "Name of the run directory under run_dir, a plain name without '/' (default: task_algo_time)."
+    )
     checkpoint_every: int = _field(
         50, "host", "Save a checkpoint every this many iterations (a multiple of iterations_per_chunk; 0: only at "
         "the end); one is always saved at the end and on Ctrl-C or SIGTERM."
@@ -361,8 +366,21 @@ def validate(config: Config) -> Config:
         _positive(config, name)
     for name in ("alpha_v", "alpha_r", "alpha_h", "seed", "eval_episodes", "checkpoint_every", "num_devices"):
         _non_negative(config, name)
+    for name in FIELDS:
+        value = getattr(config, name)
+        _check(not isinstance(value, float) or math.isfinite(value),
+               f"{name}={value} is not accepted; it must be a finite number.")
     for name in ("gamma", "gae_lambda"):
         _unit_interval(config, name)
+    _check(config.clip_eps < 1.0, f"clip_eps={config.clip_eps} is not accepted; it must lie in (0, 1), since the "
+           "ratio is clipped to [1 - clip_eps, 1 + clip_eps].")
+    _check(config.num_iterations * config.batch_size <= MAX_STEPS,
+           f"total_steps={config.total_steps} is not accepted; a run takes at most {MAX_STEPS:,} env steps per agent "
+           "(its step counters are 32-bit), after rounding up to whole chunks.")
+    if config.run_name is not None:
+        _check(bool(config.run_name) and config.run_name not in (".", "..") and "/" not in config.run_name
+               and "\\" not in config.run_name and "\0" not in config.run_name,
+               f"run_name={config.run_name!r} is not accepted; it must be a plain directory name, without '/'.")
     _check(
         config.batch_size % config.num_minibatches == 0,
         f"num_minibatches={config.num_minibatches} is not accepted; it must divide num_envs * unroll_length = "

@@ -242,6 +242,8 @@ def main(argv: list[str] | None = None) -> int:
     from ppn_jax.checkpoint import CheckpointError, quiet_logs
     from ppn_jax.config import ConfigError
     from ppn_jax.policy import load_agents
+    from ppn_jax.rundir import describe_os_error
+    from ppn_jax.runlog import write_json
 
     quiet_logs()
 
@@ -264,9 +266,22 @@ def main(argv: list[str] | None = None) -> int:
         print(f"error: {e}", file=sys.stderr)
         return 2
     config = agents.config
-    depth = args.depth or (1 if config.algo == "ppo2" else config.depths[0])
+    trained = 1 if config.algo == "ppo2" else config.depths[0]
+    depth = args.depth or trained
+    problem = None
     if args.mode == "trajectory" and agents.network.transition is None:
-        print("error: --mode trajectory needs a network with a transition model (network ppn).", file=sys.stderr)
+        problem = "--mode trajectory needs a network with a transition model (network ppn)."
+    elif args.depth is not None and args.mode == "mpc":
+        problem = "--depth has no effect with --mode mpc, which acts on the real state every step."
+    elif args.mode == "trajectory" and depth > trained:
+        problem = (f"--depth {depth} is not accepted with --mode trajectory; the run trained its policy on predicted "
+                   f"states to depth d_pi={trained}.")
+    elif depth > config.episode_length:
+        problem = f"--depth {depth} is not accepted; it must be at most the episode length, {config.episode_length}."
+    elif not os.access(args.run_dir, os.W_OK):
+        problem = f"cannot write the evaluation into {args.run_dir}: permission denied or read-only."
+    if problem:
+        print(f"error: {problem}", file=sys.stderr)
         return 2
     if args.render and config.task == "toy_balance":
         print("error: --render needs an MJX task; toy_balance has nothing to draw.", file=sys.stderr)
@@ -275,8 +290,11 @@ def main(argv: list[str] | None = None) -> int:
     stats = agents.obs_stats
     report = {"run_dir": args.run_dir, **evaluate_agents(agents, args.mode, depth, args.episodes, args.deterministic)}
     name = f"eval_{args.mode}_d{depth}{'_deterministic' if args.deterministic else ''}.json"
-    with open(os.path.join(args.run_dir, name), "w") as f:
-        json.dump(report, f, indent=2)
+    try:
+        write_json(os.path.join(args.run_dir, name), report, indent=2)
+    except OSError as e:
+        print(f"error: could not write the evaluation ({describe_os_error(e)}).", file=sys.stderr)
+        return 1
     if args.render:
         render = jax.jit(lambda p, s, ls, c, k: episode_states(env, agents.network, p, s, ls, k,
                                                                episode_length=config.episode_length, obs_clip=c))

@@ -1,7 +1,7 @@
 """Trained agents out of a run directory: `load_policy` for deployment, `load_agents` for evaluation.
 
-Both read the run's config.yaml and a checkpoint's parameters and observation statistics; neither builds the
-trainer, compiles the training step or touches the env.
+Both read a checkpoint's own record of its run (config, task, seeds, sizes; config.yaml must agree with it), its
+parameters and observation statistics; neither builds the trainer, compiles the training step or touches the env.
 """
 
 from __future__ import annotations
@@ -14,8 +14,9 @@ import jax
 import jax.numpy as jnp
 
 from ppn_jax import checkpoint, distribution, normalize
-from ppn_jax.config import Config
+from ppn_jax.config import Config, ConfigError, from_dict, validate
 from ppn_jax.networks import Network, make_network
+from ppn_jax.rundir import saved_config
 
 
 class Agents(NamedTuple):
@@ -31,14 +32,34 @@ class Agents(NamedTuple):
     seeds: list[int]
 
 
-def load_agents(run_dir: str, iteration: int | None = None) -> Agents:
-    """Load a run's checkpoint (default: the newest). Raises ConfigError / CheckpointError with one sentence."""
-    from ppn_jax.runner import resume_config
+def checkpoint_config(run_dir: str, iteration: int, meta: dict) -> Config:
+    """The config a checkpoint was saved with (its own record, not config.yaml, which a later command may have
+    rewritten); CheckpointError where config.yaml disagrees with it on the task or the number of seeds."""
+    config = validate(from_dict(meta["config"]))
+    on_disk = saved_config(run_dir)
+    for name in ("task", "seeds", "seed", "network", "hidden_size", "project_states"):
+        if getattr(on_disk, name) != getattr(config, name):
+            raise checkpoint.CheckpointError(
+                f"{run_dir}'s config.yaml says {name}={getattr(on_disk, name)!r}, but checkpoint {iteration} was saved "
+                f"with {name}={getattr(config, name)!r}; the run directory holds parts of two runs.")
+    return config
 
-    config = resume_config(run_dir, {})
+
+def load_agents(run_dir: str, iteration: int | None = None) -> Agents:
+    """Load a run's checkpoint (default: the newest), as its own record describes it (seeds, task, sizes).
+    Raises ConfigError / CheckpointError with one sentence."""
+    saved_config(run_dir)  # a clear sentence for a folder that is no run directory
     iteration = checkpoint.latest_iteration(run_dir) if iteration is None else iteration
+    if iteration not in checkpoint.saved_iterations(run_dir):
+        raise checkpoint.CheckpointError(f"{run_dir} has no checkpoint {iteration}; it has "
+                                         f"{checkpoint.saved_iterations(run_dir)}.")
     meta = checkpoint.read_meta(run_dir, iteration)
+    config = checkpoint_config(run_dir, iteration, meta)
     raw = checkpoint.nest(checkpoint.restore_flat(run_dir, iteration))
+    held = int(raw["iteration"].shape[0])
+    if held != config.seeds:
+        raise checkpoint.CheckpointError(f"checkpoint {iteration} in {run_dir} holds {held} agents, but its record "
+                                         f"says seeds={config.seeds}.")
     hp = raw["hparams"]
     if "log_std" in raw["params"]:
         log_std = jnp.asarray(raw["params"]["log_std"])
@@ -76,7 +97,7 @@ def load_policy(run_dir: str, seed: int | None = None, iteration: int | None = N
     agents = load_agents(run_dir, iteration)
     seed = agents.seeds[0] if seed is None else seed
     if seed not in agents.seeds:
-        raise ValueError(f"seed {seed} is not in {os.path.abspath(run_dir)}; it has seeds {agents.seeds}")
+        raise ConfigError(f"seed {seed} is not in {os.path.abspath(run_dir)}; it has seeds {agents.seeds}.")
     k = agents.seeds.index(seed)
     net, params, log_std = agents.network, _select(agents.params, k), agents.log_std[k]
     stats = None if agents.obs_stats is None else _select(agents.obs_stats, k)

@@ -11,27 +11,32 @@ from typing import Any
 
 import numpy as np
 
-from ppn_jax.config import Config, save_yaml
+from ppn_jax.config import Config
 
 # Names of the loss metrics in the metrics file.
 LOSS_NAMES = {"total": "loss", "policy": "policy_loss", "value": "value_loss", "reward": "reward_loss"}
 
 
-def make_run_dir(config: Config) -> str:
-    """The directory of a run that starts from scratch; metrics an earlier attempt left there are dropped."""
+def run_path(config: Config) -> str:
+    """The directory a run that starts from scratch trains into: run_dir/run_name (default: task_algo_time)."""
     name = config.run_name or f"{config.task}_{config.algo}_{time.strftime('%Y%m%d-%H%M%S')}"
-    path = os.path.join(config.run_dir, name)
-    os.makedirs(path, exist_ok=True)
-    save_yaml(config, os.path.join(path, "config.yaml"))
-    truncate_metrics(path, 0)
-    return path
+    return os.path.join(config.run_dir, name)
+
+
+def strict(value: Any) -> Any:
+    """A JSON-able value with every non-finite float (NaN, inf) as None, in lists and dicts too: the files we write
+    are strict JSON, which rejects bare NaN and Infinity."""
+    if isinstance(value, float):
+        return value if math.isfinite(value) else None
+    if isinstance(value, dict):
+        return {k: strict(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [strict(v) for v in value]
+    return value
 
 
 def _plain(x: np.ndarray) -> Any:
-    value = x.tolist()
-    if isinstance(value, float) and not math.isfinite(value):
-        return None
-    return value
+    return strict(x.tolist())
 
 
 def metric_rows(metrics, first_iteration: int, first_seed: int) -> list[dict[str, Any]]:
@@ -74,7 +79,7 @@ class MetricsWriter:
     def write(self, rows: list[dict[str, Any]]) -> None:
         if self._file is None:
             return
-        self._file.write("".join(json.dumps(row) + "\n" for row in rows))
+        self._file.write("".join(json.dumps(row, allow_nan=False) + "\n" for row in rows))
         self._file.flush()
         if self._tb is not None:
             first_seed = min(row["seed"] for row in rows)
@@ -106,11 +111,11 @@ def read_metrics(path: str) -> list[dict[str, Any]]:
 
 
 def write_json(path: str, obj: Any, indent: int | None = None) -> None:
-    """Write a JSON file that is whole or absent, even if the process dies mid-write (a sweep reads it to decide
-    what is finished)."""
+    """Write a strict JSON file (non-finite numbers as null) that is whole or absent, even if the process dies
+    mid-write (a sweep reads it to decide what is finished)."""
     tmp = path + ".tmp"
     with open(tmp, "w") as f:
-        json.dump(obj, f, indent=indent)
+        json.dump(strict(obj), f, indent=indent, allow_nan=False)
     os.replace(tmp, path)
 
 
@@ -122,7 +127,7 @@ def truncate_metrics(run_dir: str, iterations: int) -> None:
     kept = [row for row in read_metrics(path) if row["iteration"] <= iterations]
     tmp = path + ".tmp"
     with open(tmp, "w") as f:
-        f.write("".join(json.dumps(row) + "\n" for row in kept))
+        f.write("".join(json.dumps(row, allow_nan=False) + "\n" for row in kept))
     os.replace(tmp, path)
 
 

@@ -16,13 +16,9 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from ppn_jax import checkpoint, parallel, runlog
-from ppn_jax.config import Config, ConfigError, hyperparams, load_yaml, save_yaml
+from ppn_jax import checkpoint, parallel, rundir, runlog
+from ppn_jax.config import Config, ConfigError, hyperparams, save_yaml
 from ppn_jax.trainer import Trainer, make_train
-
-# Fields a resumed run may change: none of them changes the compiled shapes or the algorithm.
-RESUMABLE_FIELDS = ("total_steps", "progress", "tensorboard", "eval_episodes", "checkpoint_every",
-                    "keep_checkpoints", "parallel", "num_devices", "unroll_depth")
 
 
 class RunInterrupted(Exception):
@@ -32,6 +28,10 @@ class RunInterrupted(Exception):
         resume = " and ".join(f"python train.py --resume {d}" for d in run_dirs)
         super().__init__(f"stopped by {reason} after iteration {iteration}; checkpoint saved. Resume with: {resume}")
         self.reason, self.iteration, self.run_dirs = reason, iteration, run_dirs
+
+
+class WriteFailed(Exception):
+    """The file system refused a write during training; the message names the path and the last good checkpoint."""
 
 
 class NonFiniteError(Exception):
@@ -59,23 +59,6 @@ class _StopOnSignal:
     def __exit__(self, *exc):
         for s, handler in self._previous.items():
             signal.signal(s, handler)
-
-
-def resume_config(run_dir: str, overrides: dict) -> Config:
-    """The config of an existing run with the allowed overrides; ConfigError for anything else."""
-    if not os.path.isdir(run_dir):
-        raise ConfigError(f"run directory {run_dir} does not exist.")
-    path = os.path.join(run_dir, "config.yaml")
-    if not os.path.exists(path):
-        raise ConfigError(f"{run_dir} is not a run directory: it has no config.yaml.")
-    config = load_yaml(path)
-    refused = sorted(set(overrides) - set(RESUMABLE_FIELDS))
-    if refused:
-        raise ConfigError(
-            f"{refused[0]} cannot be changed when resuming (it would change the compiled program or the "
-            f"algorithm); a resume accepts only {', '.join(RESUMABLE_FIELDS)}."
-        )
-    return config.replace(**overrides)
 
 
 def _seed_keys(config: Config):
@@ -119,23 +102,95 @@ class _Member:
         self.saver.close()
 
 
-def train_run(config: Config, resume_dir: str | None = None, deadline: float | None = None) -> dict:
+def train_run(config: Config, resume_dir: str | None = None, deadline: float | None = None,
+              overwrite: bool = False) -> dict:
     """Train `config.seeds` agents (vmapped), chunk by chunk, into a new run directory or a resumed one.
 
     deadline: a `time.time()` after which the run stops as if signalled (checkpoint, then RunInterrupted), so that a
     sweep fits a time-limited machine. A signal during the set-up stops the run before its first chunk.
+    overwrite: a new run may replace what its directory holds (otherwise it refuses a directory holding a run).
     """
-    return train_runs([config], [resume_dir], deadline)[0]
+    return train_runs([config], [resume_dir], deadline, overwrite)[0]
+
+
+def _claim(configs: list[Config], resume_dirs: list[str | None], overwrite: bool) -> list[rundir.Lock]:
+    """Lock every run's directory for this process: new runs' (refusing one that holds a run unless `overwrite`),
+    resumed runs' as they are. On failure the locks taken are given up and nothing is left behind."""
+    locks: list[rundir.Lock] = []
+    try:
+        for config, resume_dir in zip(configs, resume_dirs, strict=True):
+            if resume_dir is None:
+                locks.append(rundir.claim(runlog.run_path(config), "replace" if overwrite else "new"))
+            else:
+                locks.append(rundir.claim(resume_dir, "resume"))
+    except rundir.RunDirError:
+        for lock in locks:
+            lock.abandon()
+        raise
+    return locks
+
+
+def _check_length(config: Config, run_dir: str, iteration: int) -> None:
+    """ConfigError for a resume whose total_steps the saved run has already reached or passed."""
+    if iteration < config.num_iterations:
+        return
+    if iteration == config.num_iterations:
+        raise ConfigError(f"{run_dir} has finished its {iteration} iterations; to train it further, resume with a "
+                          f"larger --total_steps (now {config.total_steps}).")
+    raise ConfigError(f"total_steps={config.total_steps} ({config.num_iterations} iterations) is not accepted for "
+                      f"{run_dir}, whose newest checkpoint is iteration {iteration}; a resume cannot shorten a run.")
+
+
+def _start_states(trainer: Trainer, configs: list[Config], resume_dirs: list[str | None], layout):
+    """(each run's starting state, the iteration they share): fresh runs initialised, resumed ones restored and
+    verified. Writes nothing: a damaged checkpoint or a refused resume leaves every directory as it was."""
+    restored = {d: _restore(trainer, c, d, layout) for c, d in zip(configs, resume_dirs, strict=True) if d}
+    for config, resume_dir in zip(configs, resume_dirs, strict=True):
+        if resume_dir is not None:
+            _check_length(config, resume_dir, restored[resume_dir][1])
+    saved = {i for _, i in restored.values()} | ({0} if None in resume_dirs else set())
+    if len(saved) > 1:
+        iterations = ", ".join(f"{d}: {i}" for d, (_, i) in restored.items())
+        raise ConfigError(f"runs resumed together must have saved the same iteration ({iterations}); resume "
+                          "them apart.")
+    fresh = [c for c, r in zip(configs, resume_dirs, strict=True) if r is None]
+    if fresh:
+        keys = jnp.concatenate([_seed_keys(c) for c in fresh])
+        initial = jax.jit(jax.vmap(trainer.init), out_shardings=parallel.everywhere(layout))(
+            keys, _stack([_seed_hyperparams(c) for c in fresh]))
+    states, first_fresh = [], 0
+    for config, resume_dir in zip(configs, resume_dirs, strict=True):
+        if resume_dir is None:
+            agents = slice(first_fresh, first_fresh + config.seeds)
+            states.append(initial if len(fresh) == 1 else jax.tree.map(lambda x, a=agents: x[a], initial))
+            first_fresh += config.seeds
+        else:
+            states.append(restored[resume_dir][0])
+    return states, saved.pop()
+
+
+def _prepare_dirs(configs: list[Config], resume_dirs: list[str | None], dirs: list[str], iteration: int) -> None:
+    """Write each run's config.yaml; a resumed run's metrics lose the rows after its checkpoint."""
+    for config, resume_dir, run_dir in zip(configs, resume_dirs, dirs, strict=True):
+        with rundir.writing(f"the run directory {run_dir}"):
+            if resume_dir is not None:
+                runlog.truncate_metrics(run_dir, iteration)
+                print(f"resuming {run_dir} at iteration {iteration}", file=sys.stderr)
+            save_yaml(config, os.path.join(run_dir, rundir.CONFIG_FILE))
 
 
 def train_runs(configs: list[Config], resume_dirs: list[str | None] | None = None,
-               deadline: float | None = None) -> list[dict]:
+               deadline: float | None = None, overwrite: bool = False) -> list[dict]:
     """Train several runs side by side in one compiled program, as `train_run` trains one.
 
     Their agents (each run's seeds) lie on one vmapped axis, each agent with its run's hyperparameters and variant
     (algorithm, depths, clipping); the update is sized for the deepest run (`config.program_shape`). Each run keeps
     its own directory, metrics, checkpoints and summary, as if it had trained alone. The runs may differ only in
     traced, variant and host fields, and resumed runs must have saved the same iteration. Returns their summaries.
+
+    Every run directory is locked for the whole call (`rundir.claim`). Before the first write, a problem is a
+    ConfigError, CheckpointError or RunDirError and leaves the directories as they were; during training a refused
+    write is a WriteFailed naming the last good checkpoint.
     """
     resume_dirs = resume_dirs or [None] * len(configs)
     with _StopOnSignal() as stop:
@@ -144,96 +199,98 @@ def train_runs(configs: list[Config], resume_dirs: list[str | None] | None = Non
         trainer = make_train(lead, tuple(configs[1:]))
         num_agents = sum(c.seeds for c in configs)
         layout = parallel.plan(lead, num_agents)
-        restored = {}
-        for config, resume_dir in zip(configs, resume_dirs, strict=True):
-            if resume_dir is not None:
-                restored[resume_dir] = _restore(trainer, config, resume_dir, layout)
-        saved = {i for _, i in restored.values()} | ({0} if None in resume_dirs else set())
-        if len(saved) > 1:
-            iterations = ", ".join(f"{d}: {i}" for d, (_, i) in restored.items())
-            raise ConfigError(f"runs resumed together must have saved the same iteration ({iterations}); resume "
-                              "them apart.")
-        fresh = [c for c, r in zip(configs, resume_dirs, strict=True) if r is None]
-        if fresh:
-            keys = jnp.concatenate([_seed_keys(c) for c in fresh])
-            initial = jax.jit(jax.vmap(trainer.init), out_shardings=parallel.everywhere(layout))(
-                keys, _stack([_seed_hyperparams(c) for c in fresh]))
-        states, run_dirs, first_fresh = [], [], 0
-        for config, resume_dir in zip(configs, resume_dirs, strict=True):
-            if resume_dir is None:
-                agents = slice(first_fresh, first_fresh + config.seeds)
-                states.append(initial if len(fresh) == 1 else jax.tree.map(lambda x, a=agents: x[a], initial))
-                first_fresh += config.seeds
-                run_dirs.append(runlog.make_run_dir(config))
-                continue
-            state, iteration = restored[resume_dir]
-            states.append(state)
-            run_dirs.append(resume_dir)
-            runlog.truncate_metrics(resume_dir, iteration)
-            save_yaml(config, os.path.join(resume_dir, "config.yaml"))
-            print(f"resuming {resume_dir} at iteration {iteration}", file=sys.stderr)
-        done_iterations = saved.pop()
-        state = parallel.place(layout, _stack(states))
-        bounds = np.cumsum([0] + [c.seeds for c in configs])
-        print(f"run director{'y' if len(configs) == 1 else 'ies'} {', '.join(run_dirs)}; {layout.describe()}",
-              file=sys.stderr)
-        chunk = parallel.compile_chunk(layout, jax.vmap(trainer.train_chunk), state)
-        compile_s = time.time() - start
-        print(f"compiled in {compile_s:.1f}s; {lead.num_iterations} iterations of {lead.batch_size} steps "
-              f"x {num_agents} agents", file=sys.stderr)
+        locks = _claim(configs, resume_dirs, overwrite)
+        run_dirs = [lock.path for lock in locks]
+        try:
+            states, done_iterations = _start_states(trainer, configs, resume_dirs, layout)
+            _prepare_dirs(configs, resume_dirs, run_dirs, done_iterations)
+        except BaseException:
+            for lock, resume_dir in zip(locks, resume_dirs, strict=True):
+                lock.abandon(discard=resume_dir is None)  # a new run's directory goes back to holding nothing
+            raise
+        try:
+            return _train(trainer, configs, run_dirs, layout, states, done_iterations, start, stop, deadline)
+        finally:
+            for lock in locks:
+                lock.release()
 
-        sizes = (trainer.obs_size, trainer.action_size)
-        members = []
+
+def _train(trainer: Trainer, configs: list[Config], run_dirs: list[str], layout, states, done_iterations: int,
+           start: float, stop: _StopOnSignal, deadline: float | None) -> list[dict]:
+    """The chunk loop of `train_runs` over prepared, locked run directories, then the runs' summaries."""
+    lead = configs[0]
+    num_agents = sum(c.seeds for c in configs)
+    state = parallel.place(layout, _stack(states))
+    bounds = np.cumsum([0] + [c.seeds for c in configs])
+    print(f"run director{'y' if len(configs) == 1 else 'ies'} {', '.join(run_dirs)}; {layout.describe()}",
+          file=sys.stderr)
+    chunk = parallel.compile_chunk(layout, jax.vmap(trainer.train_chunk), state)
+    compile_s = time.time() - start
+    print(f"compiled in {compile_s:.1f}s; {lead.num_iterations} iterations of {lead.batch_size} steps "
+          f"x {num_agents} agents", file=sys.stderr)
+
+    sizes = (trainer.obs_size, trainer.action_size)
+    members = []
+    with rundir.writing("the run's metrics"):
         for k, (config, run_dir) in enumerate(zip(configs, run_dirs, strict=True)):
             members.append(_Member(config, run_dir, slice(bounds[k], bounds[k + 1]), len(configs) == 1))
 
-        def save(iteration: int) -> None:
-            saved = time.time()
-            for m in members:
-                m.saver.save(iteration, m.take(state), checkpoint.describe(m.config, *sizes, iteration))
-            print(f"checkpoint {iteration} saved in {time.time() - saved:.2f}s "
-                  f"({sum(checkpoint.size_bytes(m.run_dir, iteration) for m in members) / 2**20:.1f} MiB)",
-                  file=sys.stderr)
+    def save(iteration: int) -> None:
+        saved = time.time()
+        for m in members:
+            m.saver.save(iteration, m.take(state), checkpoint.describe(m.config, *sizes, iteration))
+        print(f"checkpoint {iteration} saved in {time.time() - saved:.2f}s "
+              f"({sum(checkpoint.size_bytes(m.run_dir, iteration) for m in members) / 2**20:.1f} MiB)",
+              file=sys.stderr)
 
-        def interrupted(iteration: int) -> RunInterrupted:
-            return RunInterrupted(stop.signal_name, iteration, [m.run_dir for m in members])
+    def interrupted(iteration: int) -> RunInterrupted:
+        return RunInterrupted(stop.signal_name, iteration, [m.run_dir for m in members])
 
-        progress = runlog.Progress(lead.num_iterations * lead.batch_size, lead.progress and jax.process_index() == 0)
-        train_start = time.time()
-        try:
-            if stop.signal_name:
-                if any(done_iterations not in checkpoint.saved_iterations(d) for d in run_dirs):
-                    save(done_iterations)
-                raise interrupted(done_iterations)
-            per_chunk = lead.iterations_per_chunk
-            for c in range(done_iterations // per_chunk, lead.num_chunks):
-                state, metrics = chunk(state)
-                metrics = parallel.to_host(metrics)
-                iteration = (c + 1) * per_chunk
-                elapsed = time.time() - train_start
-                for m in members:
-                    chunk_rows = runlog.metric_rows(m.take(metrics), c * per_chunk, m.config.seed)
-                    for row in chunk_rows:
-                        row["wall_s"] = round(elapsed, 3)
-                    m.writer.write(chunk_rows)
-                    m.rows.extend(chunk_rows)
-                for m in members:
-                    _check_finite(m.take(metrics), c * per_chunk, m.config.seed, m.run_dir)
-                last = iteration == lead.num_iterations
-                if deadline is not None and time.time() > deadline and not stop.signal_name:
-                    stop.signal_name = "the deadline"
-                if last or stop.signal_name or (lead.checkpoint_every and iteration % lead.checkpoint_every == 0):
-                    save(iteration)
-                steps = iteration * lead.batch_size
-                recent = list(runlog.final_returns(members[0].rows, last=3).values())
-                progress.update(steps, (steps - done_iterations * lead.batch_size) * num_agents / elapsed,
-                                float(np.mean(recent)) if recent else None, elapsed)
-                if stop.signal_name and not last:
-                    raise interrupted(iteration)
-        finally:
-            progress.close()
+    progress = runlog.Progress(lead.num_iterations * lead.batch_size, lead.progress and jax.process_index() == 0)
+    train_start = time.time()
+    try:
+        if stop.signal_name:
+            if any(done_iterations not in checkpoint.saved_iterations(d) for d in run_dirs):
+                save(done_iterations)
+            raise interrupted(done_iterations)
+        per_chunk = lead.iterations_per_chunk
+        for c in range(done_iterations // per_chunk, lead.num_chunks):
+            state, metrics = chunk(state)
+            metrics = parallel.to_host(metrics)
+            iteration = (c + 1) * per_chunk
+            elapsed = time.time() - train_start
             for m in members:
-                m.close()
+                chunk_rows = runlog.metric_rows(m.take(metrics), c * per_chunk, m.config.seed)
+                for row in chunk_rows:
+                    row["wall_s"] = round(elapsed, 3)
+                m.writer.write(chunk_rows)
+                m.rows.extend(chunk_rows)
+            failures = {m: _non_finite(m.take(metrics), c * per_chunk, m.config.seed, m.run_dir) for m in members}
+            failed = [m for m in members if failures[m]]
+            if failed:
+                healthy = [m for m in members if m not in failed]
+                for m in healthy:  # their agents are fine: they can go on from here without the failed run
+                    m.saver.save(iteration, m.take(state), checkpoint.describe(m.config, *sizes, iteration))
+                raise NonFiniteError(failures[failed[0]] + (
+                    f" The other runs of its program ({', '.join(m.run_dir for m in healthy)}) were finite and saved "
+                    f"iteration {iteration}." if healthy else ""), failed[0].run_dir)
+            last = iteration == lead.num_iterations
+            if deadline is not None and time.time() > deadline and not stop.signal_name:
+                stop.signal_name = "the deadline"
+            if last or stop.signal_name or (lead.checkpoint_every and iteration % lead.checkpoint_every == 0):
+                save(iteration)
+            steps = iteration * lead.batch_size
+            recent = list(runlog.final_returns(members[0].rows, last=3).values())
+            progress.update(steps, (steps - done_iterations * lead.batch_size) * num_agents / elapsed,
+                            float(np.mean(recent)) if recent else None, elapsed)
+            if stop.signal_name and not last:
+                raise interrupted(iteration)
+    except (OSError, rundir.RunDirError) as e:
+        raise _write_failed(e, run_dirs) from None
+    finally:
+        progress.close()
+        for m in members:
+            m.close()
 
     train_s = time.time() - train_start
     steps = (lead.num_iterations - done_iterations) * lead.batch_size
@@ -247,25 +304,40 @@ def train_runs(configs: list[Config], resume_dirs: list[str | None] | None = Non
         if m.config.eval_episodes:
             summary.update(evaluate_final(trainer, m.config, m.take(state)))
         if jax.process_index() == 0:
-            runlog.write_json(os.path.join(m.run_dir, "summary.json"), summary, indent=2)
+            try:
+                runlog.write_json(os.path.join(m.run_dir, "summary.json"), summary, indent=2)
+            except OSError as e:
+                raise _write_failed(e, run_dirs) from None
         summaries.append(summary)
     return summaries
 
 
-def _check_finite(metrics, first_iteration: int, first_seed: int, run_dir: str) -> None:
-    """Raise NonFiniteError naming the first iteration and seed of the chunk whose loss or parameters are not finite."""
+def _write_failed(error: Exception, run_dirs: list[str]) -> WriteFailed:
+    """WriteFailed for a refused write during training, naming each run's last good checkpoint."""
+    what = str(error).rstrip(".") if isinstance(error, rundir.RunDirError) else (
+        f"could not write {rundir.describe_os_error(error)}")
+    kept = []
+    for run_dir in run_dirs:
+        try:
+            steps = checkpoint.saved_iterations(run_dir)
+        except Exception:  # a directory that cannot be read cannot name its checkpoints either
+            steps = []
+        kept.append(f"{run_dir}: iteration {steps[-1]}" if steps else f"{run_dir}: none")
+    return WriteFailed(f"{what}; training stopped. Last good checkpoint: {'; '.join(kept)}.")
+
+
+def _non_finite(metrics, first_iteration: int, first_seed: int, run_dir: str) -> str | None:
+    """The sentence naming the first iteration and seed of a run's chunk whose loss or parameters are not finite, or
+    None where all are finite."""
     bad = ~np.asarray(metrics.finite)  # [seeds, iterations of the chunk]
     if not bad.any():
-        return
+        return None
     step = int(np.argmax(bad.any(axis=0)))
     seed_index = int(np.argmax(bad[:, step]))
     kept = checkpoint.saved_iterations(run_dir)
-    raise NonFiniteError(
-        f"{run_dir}: non-finite loss or parameters at iteration {first_iteration + step + 1}, seed "
-        f"{first_seed + seed_index}; stopped without saving"
-        + (f"; the last good checkpoint is iteration {kept[-1]}." if kept else "."),
-        run_dir,
-    )
+    return (f"{run_dir}: non-finite loss or parameters at iteration {first_iteration + step + 1}, seed "
+            f"{first_seed + seed_index}; stopped without saving"
+            + (f"; the last good checkpoint is iteration {kept[-1]}." if kept else "."))
 
 
 def _summary(config: Config, run_dir: str, rows: list[dict], compile_s: float, train_s: float, steps: int) -> dict:

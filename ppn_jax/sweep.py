@@ -21,9 +21,10 @@ env states it saved, so nothing is re-initialised); `--minutes` stops the sweep 
 that finished training (final checkpoint and summary.json) but whose result was never written, because the sweep was
 killed in between (during the ablation, say), gets its result from its summary, without training or evaluating again;
 so does one that finished training after the `--minutes` deadline, whose ablation the sweep leaves to the next one.
-To carry a stopped sweep to another machine whose transfers limit file sizes, `--pack DIR` writes the unfinished
-runs' directories, each with its newest checkpoint only, as a gzipped tar split into parts of at most `--part_mib`
-MiB, and `--unpack DIR` on the other machine restores them before the sweep runs.
+A run whose loss or parameters go non-finite fails alone (its directory gets a FAILED file); the runs that shared
+its program save their state and go on without it, and the sweep exits with code 1, listing what failed. A spec of
+the wrong shape, or edited so that a resumed run would train on other settings than its checkpoint's, ends the
+sweep with one sentence and exit code 2 before anything trains.
 Runs of one task that differ only in algorithm, depths, clipping or traced fields (PPO2, PPN d=1 and PPN d=2 of
 the baseline comparison) train side by side in one compiled program: each keeps its own run directory and result,
 and the program costs little more than its deepest run alone while the simulator is latency-bound.
@@ -32,18 +33,15 @@ and the program costs little more than its deepest run alone while the simulator
 from __future__ import annotations
 
 import argparse
-import glob
 import json
 import os
-import shutil
 import sys
-import tarfile
 import time
 from typing import Any
 
 import yaml
 
-from ppn_jax import checkpoint, runlog
+from ppn_jax import checkpoint, rundir, runlog
 from ppn_jax.config import PPN_DEFAULT_ALPHA_R, Config, ConfigError, from_dict, program_key, validate
 
 SPEC_KEYS = ("name", "results", "runs_dir", "share_programs", "ablation", "common", "tasks", "variants", "runs")
@@ -94,30 +92,42 @@ def load_spec(path: str) -> tuple[dict[str, Any], list[Config]]:
         raise ConfigError(f"sweep spec {path} does not exist.") from None
     except yaml.YAMLError as e:
         raise ConfigError(f"sweep spec {path} does not parse as YAML ({str(e).splitlines()[0]}).") from None
+    if not isinstance(spec, dict):
+        raise ConfigError(f"sweep spec {path} must be a mapping of keys ({', '.join(SPEC_KEYS)}), not a "
+                          f"{type(spec).__name__}.")
     unknown = sorted(set(spec) - set(SPEC_KEYS))
     if unknown:
         raise ConfigError(f"unknown sweep spec key '{unknown[0]}'; accepted keys: {', '.join(SPEC_KEYS)}.")
     spec.setdefault("name", os.path.splitext(os.path.basename(path))[0])
     spec.setdefault("results", "results")
     spec.setdefault("runs_dir", os.path.join("runs", "sweeps"))
-    common = spec.get("common") or {}
-    entries = [{"task": t, **v} for t in spec.get("tasks") or [] for v in spec.get("variants") or [{}]]
-    entries += spec.get("runs") or []
+    for key in ("name", "results", "runs_dir"):
+        if not isinstance(spec[key], str) or not spec[key]:
+            raise ConfigError(f"sweep spec {path}: {key} must be a non-empty string, not {spec[key]!r}.")
+    if "/" in spec["name"] or spec["name"] in (".", ".."):
+        raise ConfigError(f"sweep spec {path}: name {spec['name']!r} must be a plain name, without '/'.")
+    common = _shaped(path, spec, "common", dict, "a mapping of field: value")
+    tasks = _shaped(path, spec, "tasks", list, "a list of task names")
+    variants = _shaped(path, spec, "variants", list, "a list of mappings of field: value") or [{}]
+    runs = _shaped(path, spec, "runs", list, "a list of mappings of field: value")
+    for key, items in (("tasks", tasks), ("variants", variants), ("runs", runs)):
+        kind = str if key == "tasks" else dict
+        bad = [item for item in items if not isinstance(item, kind)]
+        if bad:
+            raise ConfigError(f"sweep spec {path}: every entry of {key} must be a "
+                              f"{'task name' if kind is str else 'mapping of field: value'}, not {bad[0]!r}.")
+    entries = [{"task": t, **v} for t in tasks for v in variants] + runs
     if not entries:
         raise ConfigError(f"sweep spec {path} names no runs (give tasks and variants, or runs).")
     ablation = spec.get("ablation")
     if ablation is not None:
-        from ppn_jax.evaluate import MODES
-
-        unknown = sorted(set(ablation) - set(ABLATION_KEYS)) if isinstance(ablation, dict) else ["(not a mapping)"]
-        modes = ablation.get("modes", list(MODES)) if isinstance(ablation, dict) else []
-        if unknown or not set(modes) <= set(MODES) or int(ablation.get("episodes", 10)) < 1:
-            raise ConfigError(f"sweep spec {path} has an ablation it cannot run; give {{modes: [a subset of "
-                              f"{', '.join(MODES)}], episodes: N >= 1}}.")
-        spec["ablation"] = {"modes": modes, "episodes": int(ablation.get("episodes", 10))}
+        spec["ablation"] = _ablation(path, ablation)
     configs = []
     for entry in entries:
-        config = validate(from_dict({**common, **entry}))
+        try:
+            config = validate(from_dict({**common, **entry}))
+        except ConfigError as e:
+            raise ConfigError(f"sweep spec {path}, run {entry}: {e}") from None
         configs.append(config.replace(run_dir=os.path.join(spec["runs_dir"], spec["name"]),
                                       run_name=run_name(config), progress=False))
     names = [c.run_name for c in configs]
@@ -125,6 +135,31 @@ def load_spec(path: str) -> tuple[dict[str, Any], list[Config]]:
     if duplicates:
         raise ConfigError(f"sweep spec {path} lists run {duplicates[0]} twice.")
     return spec, configs
+
+
+def _shaped(path: str, spec: dict[str, Any], key: str, kind: type, what: str):
+    """spec[key] if it has the right shape (absent or null: empty), else ConfigError."""
+    value = spec.get(key)
+    if value is None:
+        return kind()
+    if not isinstance(value, kind):
+        raise ConfigError(f"sweep spec {path}: {key} must be {what}, not {type(value).__name__} {value!r}.")
+    return value
+
+
+def _ablation(path: str, ablation: Any) -> dict[str, Any]:
+    """The spec's transition ablation as {modes, episodes}, or ConfigError."""
+    from ppn_jax.evaluate import MODES
+
+    usage = (f"sweep spec {path} has an ablation it cannot run; give {{modes: [a subset of {', '.join(MODES)}], "
+             "episodes: N >= 1}.")
+    if not isinstance(ablation, dict) or set(ablation) - set(ABLATION_KEYS):
+        raise ConfigError(usage)
+    modes, episodes = ablation.get("modes", list(MODES)), ablation.get("episodes", 10)
+    if (not isinstance(modes, list) or not set(modes) <= set(MODES) or isinstance(episodes, bool)
+            or not isinstance(episodes, int) or episodes < 1):
+        raise ConfigError(usage)
+    return {"modes": modes, "episodes": episodes}
 
 
 def run_path(config: Config) -> str:
@@ -242,7 +277,8 @@ def run_sweep(spec: dict[str, Any], configs: list[Config], minutes: float | None
     true); returns {run name: 'skipped' | 'finished' | 'stopped' | 'failed' | 'not started'}.
 
     With `defer_ablation`, a run of a spec with an ablation stops once trained ('stopped', no result written): the
-    next sweep, here or after `--pack`/`--unpack`, writes its result with the ablation, without training again.
+    next sweep, here or wherever the run directories are taken, writes its result with the ablation, without
+    training again.
 
     A run whose loss or parameters go non-finite is marked failed (its directory gets a FAILED file with the reason,
     and later sweeps skip it until that file is removed); the other runs of its program resume without it."""
@@ -255,7 +291,7 @@ def run_sweep(spec: dict[str, Any], configs: list[Config], minutes: float | None
 
     def finish(config: Config, summary: dict[str, Any]) -> str:
         # The ablation evaluates every mode from scratch (minutes on a big task); past the deadline, or deferred, it
-        # is left with the result to the next sweep: the run directory holds what it needs, and --pack carries it.
+        # is left with the result to the next sweep: the run directory holds what it needs.
         if spec.get("ablation") and (defer_ablation or past_deadline()):
             why = "the ablation is deferred" if defer_ablation else "it finished training after the deadline"
             print(f"sweep {spec['name']}: {config.run_name} is trained, but {why}; its result and ablation are "
@@ -281,6 +317,9 @@ def run_sweep(spec: dict[str, Any], configs: list[Config], minutes: float | None
             status[config.run_name] = finish(config, summary)
         else:
             pending.append(config)
+    for config in pending:  # a resumed run trains on its checkpoint's settings: the spec may not have moved them
+        if checkpoint.saved_iterations(run_path(config)):
+            rundir.check_resume_changes(rundir.saved_config(run_path(config)), config, run_path(config))
     while pending and not past_deadline():
         group = program_groups(pending, spec.get("share_programs", True))[0]
         run_dirs = [run_path(c) for c in group]
@@ -288,7 +327,8 @@ def run_sweep(spec: dict[str, Any], configs: list[Config], minutes: float | None
         names = [f"{c.run_name} ({'resuming' if r else 'starting'})" for c, r in zip(group, resume, strict=True)]
         print(f"sweep {spec['name']}: {', '.join(names)}", file=sys.stderr)
         try:
-            summaries = train_runs(group, resume, deadline=deadline)
+            # A sweep run without a checkpoint starts again from scratch: whatever an attempt left there is its own.
+            summaries = train_runs(group, resume, deadline=deadline, overwrite=True)
         except RunInterrupted as e:
             # Not e's per-run `train.py --resume` hint: resumed apart, runs that shared a program would compile twice.
             print(f"sweep {spec['name']}: {', '.join(c.run_name for c in group)} stopped by {e.reason} after "
@@ -309,66 +349,14 @@ def run_sweep(spec: dict[str, Any], configs: list[Config], minutes: float | None
     return {c.run_name: status.get(c.run_name, "not started") for c in configs}
 
 
-def pack(spec: dict[str, Any], configs: list[Config], out_dir: str, part_bytes: int) -> list[str]:
-    """Tar the unfinished runs of `configs` (relative to the sweep's run folder), leaving out every checkpoint but
-    the newest, gzip it (the JSON metrics logs shrink fivefold; checkpoints hardly) and split it into files
-    `<name>.tar.gz.partNNN` of at most part_bytes; returns their paths."""
-    saved = {c.run_name: checkpoint.saved_iterations(run_path(c)) for c in configs
-             if not os.path.exists(result_path(spec, c))}
-    unfinished = [c for c in configs if saved.get(c.run_name)]
-    if not unfinished:
-        return []
-    os.makedirs(out_dir, exist_ok=True)
-    whole = os.path.join(out_dir, f"{spec['name']}.tar.gz")
-    with tarfile.open(whole, "w:gz", compresslevel=6) as tar:
-        for c in unfinished:
-            older = {f"{c.run_name}/{checkpoint.CHECKPOINT_DIR}/{i}" for i in saved[c.run_name][:-1]}
-            tar.add(run_path(c), arcname=c.run_name,
-                    filter=lambda info, older=older: None if info.name in older else info)
-    parts = []
-    with open(whole, "rb") as f:
-        while chunk := f.read(part_bytes):
-            parts.append(f"{whole}.part{len(parts):03d}")
-            with open(parts[-1], "wb") as part:
-                part.write(chunk)
-    os.remove(whole)
-    return parts
-
-
-def unpack(spec: dict[str, Any], in_dir: str) -> list[str]:
-    """Join the parts that `pack` wrote into in_dir and extract them into the sweep's run folder (replacing the run
-    directories they hold); returns the run names restored."""
-    parts = sorted(glob.glob(os.path.join(in_dir, f"{spec['name']}.tar.gz.part[0-9][0-9][0-9]")))
-    if not parts:
-        raise ConfigError(f"{in_dir} holds no parts of sweep {spec['name']} (files {spec['name']}.tar.gz.partNNN).")
-    sweep_dir = os.path.join(spec["runs_dir"], spec["name"])
-    whole = os.path.join(sweep_dir, f".{spec['name']}.tar.gz")
-    os.makedirs(sweep_dir, exist_ok=True)
-    with open(whole, "wb") as f:
-        for part in parts:
-            with open(part, "rb") as p:
-                shutil.copyfileobj(p, f)
-    with tarfile.open(whole, "r:gz") as tar:
-        names = sorted({m.name.split("/")[0] for m in tar.getmembers()})
-        for name in names:
-            shutil.rmtree(os.path.join(sweep_dir, name), ignore_errors=True)
-        tar.extractall(sweep_dir, filter="data")
-    os.remove(whole)
-    return names
-
-
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="python -m ppn_jax.sweep", description="Run or continue a sweep.")
     parser.add_argument("spec")
     parser.add_argument("--minutes", type=float, default=None, help="stop (with a checkpoint) after this long")
     parser.add_argument("--only", nargs="+", default=None, help="run only these run names")
-    parser.add_argument("--unpack", default=None, metavar="DIR", help="first restore the runs packed into DIR")
-    parser.add_argument("--pack", default=None, metavar="DIR",
-                        help="then pack the unfinished runs into DIR (newest checkpoint only, split into parts)")
-    parser.add_argument("--part_mib", type=float, default=15.0, help="largest part --pack writes, in MiB")
     parser.add_argument("--defer_ablation", action="store_true",
-                        help="leave trained runs' results and transition ablation to the next sweep (--pack carries "
-                        "them), e.g. to a CPU sweep, so that a time-limited GPU command spends its time on training")
+                        help="leave trained runs' results and transition ablation to the next sweep (which may run "
+                        "on another machine, given the run directories), so that this one spends its time training")
     args = parser.parse_args(argv)
     try:
         spec, configs = load_spec(args.spec)
@@ -382,25 +370,23 @@ def main(argv: list[str] | None = None) -> int:
             return 2
         configs = [c for c in configs if c.run_name in args.only]
     checkpoint.quiet_logs()
-    if args.unpack:
-        try:
-            print(f"unpacked {', '.join(unpack(spec, args.unpack))} from {args.unpack}", file=sys.stderr)
-        except ConfigError as e:
-            print(f"error: {e}", file=sys.stderr)
-            return 2
-    status = run_sweep(spec, configs, args.minutes, args.defer_ablation)
+    try:
+        status = run_sweep(spec, configs, args.minutes, args.defer_ablation)
+    except (ConfigError, checkpoint.CheckpointError, rundir.RunDirError) as e:
+        print(f"error: {e}", file=sys.stderr)
+        return 2
     for name, state in status.items():
         print(f"{name:<40} {state}")
     unfinished = [name for name, state in status.items() if state in ("stopped", "not started")]
     if unfinished:
         print(f"to continue (stopped runs resume from their checkpoints): python -m ppn_jax.sweep {args.spec} "
               f"--only {' '.join(unfinished)}", file=sys.stderr)
-    if args.pack:
-        parts = pack(spec, configs, args.pack, int(args.part_mib * 2**20))
-        print(f"packed the unfinished runs into {args.pack}: {', '.join(map(os.path.basename, parts)) or 'none'}",
-              file=sys.stderr)
+    failed = [name for name, state in status.items() if state == "failed"]
+    if failed:
+        print(f"failed: {', '.join(failed)} (each run directory's {FAILED_MARKER} file says why; remove it to try "
+              "the run again)", file=sys.stderr)
+        return 1
     return 0
-
 
 if __name__ == "__main__":
     checkpoint.exit_command(main())

@@ -143,8 +143,8 @@ def damage_no_checkpoints(run):
 
 
 @pytest.mark.parametrize(("damage", "message"), [
-    (damage_truncate, "cannot be restored"),
-    (damage_garbage, "cannot be read"),
+    (damage_truncate, "is damaged"),
+    (damage_garbage, "is damaged"),
     (damage_other_task, "was made with task='toy_balance', but this run has task='inverted_pendulum'"),
     (damage_config, "does not parse as YAML"),
     (damage_no_checkpoints, "has no checkpoint to resume from"),
@@ -222,7 +222,8 @@ np.save(sys.argv[3], np.asarray(act(data["obs"])))
 
 def test_load_policy_in_a_fresh_process_reproduces_the_training_time_policy(finished_run, tmp_path):
     from ppn_jax import normalize
-    from ppn_jax.runner import _restore, resume_config
+    from ppn_jax.rundir import resume_config
+    from ppn_jax.runner import _restore
     from ppn_jax.trainer import make_train
 
     config = resume_config(finished_run, {})
@@ -382,7 +383,7 @@ def test_a_command_exits_without_the_interpreter_shutdown_only_after_a_failed_re
                             capture_output=True, text=True, cwd=ROOT, timeout=120)
     assert result.returncode == code, result.stderr[-2000:]
     assert ("interpreter shutdown" in result.stdout) == (case == "fine")
-    assert ("cannot be read" in result.stderr) == (case == "failed")
+    assert ("is damaged" in result.stderr) == (case == "failed")
 
 
 def test_a_save_orbax_did_not_commit_is_an_error(tmp_path, monkeypatch):

@@ -18,7 +18,8 @@ SCRIPT = r"""
 import json, sys
 import jax, numpy as np
 from ppn_jax import Config, checkpoint, make_train, parallel
-from ppn_jax.runner import _seed_hyperparams, _seed_keys, resume_config, train_run
+from ppn_jax.rundir import resume_config
+from ppn_jax.runner import _seed_hyperparams, _seed_keys, train_run
 
 assert len(jax.devices()) == 4, jax.devices()
 folder = sys.argv[1]

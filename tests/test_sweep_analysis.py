@@ -42,15 +42,6 @@ def test_sweep_stops_in_time_resumes_and_skips_finished_runs(tmp_path, capsys):
     run_dirs = [os.path.join(c.run_dir, c.run_name) for c in configs]
     assert [checkpoint.saved_iterations(d) for d in run_dirs] == [[2], [2]]
 
-    # Carried to another machine: newest checkpoint only (a stand-in older one is left out), in small parts.
-    os.makedirs(os.path.join(run_dirs[0], checkpoint.CHECKPOINT_DIR, "0", "state"))
-    parts = sweep.pack(spec, configs, str(tmp_path / "out"), part_bytes=32 * 1024)
-    assert len(parts) > 1 and all(os.path.getsize(p) <= 32 * 1024 for p in parts)
-    shutil.rmtree(os.path.dirname(run_dirs[0]))
-    assert sweep.unpack(spec, str(tmp_path / "out")) == ["toy_balance_ppn_d2", "toy_balance_ppo2"]
-    assert not os.path.exists(os.path.join(run_dirs[0], checkpoint.CHECKPOINT_DIR, "0"))
-    assert [checkpoint.saved_iterations(d) for d in run_dirs] == [[2], [2]]
-
     status = sweep.run_sweep(spec, configs)
     assert status == {"toy_balance_ppo2": "finished", "toy_balance_ppn_d2": "finished"}
     assert checkpoint.saved_iterations(run_dirs[0])[-1] == 8
@@ -87,9 +78,8 @@ def test_sweep_stops_in_time_resumes_and_skips_finished_runs(tmp_path, capsys):
     assert sweep.finished_summary(configs[1]) == whole["summary"]
     assert sweep.run_sweep(spec, configs, minutes=0) == {"toy_balance_ppo2": "skipped", "toy_balance_ppn_d2": "stopped"}
     assert not os.path.exists(path)  # past the deadline: the ablation is left to the next sweep
-    assert sweep.main([spec_path, "--defer_ablation", "--pack", str(tmp_path / "trained")]) == 0  # or deferred
+    assert sweep.main([spec_path, "--defer_ablation"]) == 0  # or deferred
     assert not os.path.exists(path) and capsys.readouterr().out.split()[-1] == "stopped"
-    assert os.listdir(tmp_path / "trained") == ["tiny.tar.gz.part000"]  # the trained run, carried to a CPU
     # The final returns come from the log, not from the summary (which an older version may have written).
     summary_path = os.path.join(run_dirs[1], "summary.json")
     runlog.write_json(summary_path, {**whole["summary"], "final_return_by_seed": {"0": -1.0, "1": -1.0},
@@ -114,13 +104,23 @@ def test_a_diverging_run_fails_alone_and_its_program_mates_go_on(tmp_path):
     path = tmp_path / "spec.yaml"
     path.write_text(yaml.safe_dump(spec))
     spec, configs = sweep.load_spec(str(path))
-    assert sweep.run_sweep(spec, configs) == {"toy_balance_ppo2": "finished", "toy_balance_ppn_d1": "failed"}
+    failed = "toy_balance_ppn_d1_av1e+38"
+    assert sweep.run_sweep(spec, configs) == {"toy_balance_ppo2": "finished", failed: "failed"}
     marker = os.path.join(configs[1].run_dir, configs[1].run_name, sweep.FAILED_MARKER)
     with open(marker) as f:
-        assert "toy_balance_ppn_d1: non-finite loss or parameters at iteration 1, seed 0" in f.read()
-    assert sweep.run_sweep(spec, configs) == {"toy_balance_ppo2": "skipped", "toy_balance_ppn_d1": "failed"}
+        reason = f.read()
+    assert f"{failed}: non-finite loss or parameters at iteration 1, seed 0" in reason
+    # Its program mate was finite: it saved the iteration the program stopped at and went on from there.
+    assert f"The other runs of its program ({os.path.join(configs[0].run_dir, configs[0].run_name)}) were finite " \
+           "and saved iteration 2" in reason
+    assert sweep.run_sweep(spec, configs) == {"toy_balance_ppo2": "skipped", failed: "failed"}
     rows = runlog.read_metrics(os.path.join(configs[0].run_dir, configs[0].run_name, "metrics.jsonl"))
     assert [r["iteration"] for r in rows] == [1, 2, 3, 4]  # the failed attempt's first chunk is not kept twice
+    assert sweep.main([str(path)]) == 1  # a sweep with a failed run does not end as a success
+    # metrics.jsonl is strict JSON even where the loss was not finite: NaN and inf are null.
+    with open(os.path.join(configs[1].run_dir, configs[1].run_name, "metrics.jsonl")) as f:
+        rows = [json.loads(line, parse_constant=lambda name: pytest.fail(f"{name} in metrics.jsonl")) for line in f]
+    assert rows[-1]["loss"] is None
 
 
 def test_sweep_spec_errors(tmp_path):
@@ -186,7 +186,8 @@ def test_shipped_sweep_specs_load():
     folder = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), "configs", "sweeps")
     counts = {name: len(sweep.load_spec(os.path.join(folder, name))[1]) for name in sorted(os.listdir(folder))}
     assert counts == {"baseline.yaml": 24, "baseline_network.yaml": 8, "clipping.yaml": 16, "depth.yaml": 8,
-                      "heads.yaml": 4, "ppn_check.yaml": 4, "smoke.yaml": 3}
+                      "heads.yaml": 4, "ppn_check.yaml": 4, "smoke.yaml": 3, "hopper_gap.yaml": 14,
+                      "baseline_real_state_full.yaml": 8}
 
 
 def test_variants_sort_with_their_depths_as_numbers():

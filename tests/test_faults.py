@@ -1,0 +1,308 @@
+"""Fault injection: a run directory is never silently mixed, corrupted or misreported.
+
+Each case, a careful user's mistake or a failing file system, gives one sentence, the right exit code, and leaves
+the directory as it was (or, for --overwrite, as a fresh run). The command runs in this process (`cli.main`) where
+its exit code and stderr suffice, and as a subprocess where the real process matters (a full disk's output).
+"""
+
+import contextlib
+import json
+import os
+import shutil
+import signal
+import subprocess
+import sys
+import time
+
+import pytest
+import yaml
+
+from ppn_jax import checkpoint, cli, evaluate, rundir, runlog, sweep
+from ppn_jax.config import ConfigError
+from ppn_jax.policy import load_policy
+
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+# 4 iterations of 512 steps in 2 chunks, a checkpoint after each: checkpoints 2 and 4.
+TOY = ["--config", os.path.join(ROOT, "configs/toy_balance_ppn_d2.yaml"), "--total_steps", "2048",
+       "--iterations_per_chunk", "2", "--checkpoint_every", "2", "--progress", "false"]
+
+
+def train(capsys, *args):
+    """(exit code, stderr) of the training command run in this process; a new run of the toy config."""
+    code = cli.main([*TOY, *args])
+    return code, capsys.readouterr().err
+
+
+def resume(capsys, run_dir, *args):
+    """(exit code, stderr) of `train.py --resume run_dir ...` run in this process."""
+    code = cli.main(["--resume", run_dir, "--progress", "false", *args])
+    return code, capsys.readouterr().err
+
+
+def read(path):
+    with open(path) as f:
+        return f.read()
+
+
+def snapshot(folder):
+    """Every file under folder with its size, modification time and bytes' hash (metadata alone can miss a change)."""
+    out = {}
+    for dirpath, _, files in os.walk(folder):
+        for name in files:
+            path = os.path.join(dirpath, name)
+            with open(path, "rb") as f:
+                out[path] = (os.path.getsize(path), os.path.getmtime(path), hash(f.read()))
+    return out
+
+
+def one_sentence(err):
+    lines = [line for line in err.strip().splitlines() if line.startswith("error:")]
+    assert len(lines) == 1 and "Traceback" not in err, err[-3000:]
+    return lines[0]
+
+
+@pytest.fixture(scope="module")
+def base(tmp_path_factory):
+    """A finished one-seed toy run with checkpoints 2 and 4."""
+    folder = tmp_path_factory.mktemp("faults")
+    assert cli.main([*TOY, "--run_dir", str(folder), "--run_name", "base"]) == 0
+    return str(folder / "base")
+
+
+@pytest.fixture
+def run(base, tmp_path):
+    """A private copy of the base run."""
+    path = str(tmp_path / "run")
+    shutil.copytree(base, path)
+    return path
+
+
+def test_a_new_run_refuses_a_directory_that_holds_a_run_unless_told_to_replace_it(run, capsys):
+    parent, name = os.path.split(run)
+    before = snapshot(run)
+    code, err = train(capsys, "--run_dir", parent, "--run_name", name, "--seed", "5", "--total_steps", "1024")
+    assert code == 2 and "already holds a run" in one_sentence(err) and f"--resume {run}" in err
+    assert snapshot(run) == before
+
+    code, err = train(capsys, "--run_dir", parent, "--run_name", name, "--seed", "5", "--total_steps", "1024",
+                      "--overwrite")
+    assert code == 0, err[-3000:]
+    assert yaml.safe_load(read(os.path.join(run, "config.yaml")))["seed"] == 5
+    assert checkpoint.saved_iterations(run) == [2]  # the old run's checkpoint 4 is gone, not mixed in
+    rows = runlog.read_metrics(os.path.join(run, "metrics.jsonl"))
+    assert {r["seed"] for r in rows} == {5} and [r["iteration"] for r in rows] == [1, 2]
+
+
+def test_a_second_process_on_a_run_directory_is_refused_at_once(run, capsys):
+    before = snapshot(run)
+    lock = rundir.claim(run, "resume")  # as a training process holds it
+    try:
+        code, err = resume(capsys, run, "--total_steps", "4096")
+        assert code == 2 and "is in use by another training process" in one_sentence(err)
+        parent, name = os.path.split(run)
+        code, err = train(capsys, "--run_dir", parent, "--run_name", name, "--overwrite")
+        assert code == 2 and "is in use by another training process" in one_sentence(err)
+    finally:
+        lock.release()
+    assert snapshot(run) == before
+    rundir.claim(run, "resume").release()  # released with its holder
+
+
+def test_two_training_processes_never_share_a_run_directory(tmp_path, capsys):
+    """A real second process: while one trains into runs/twice, another asked to replace it is refused at once."""
+    first = subprocess.Popen([sys.executable, os.path.join(ROOT, "train.py"), *TOY, "--total_steps", str(512 * 400),
+                              "--run_dir", str(tmp_path), "--run_name", "twice"], cwd=ROOT,
+                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    metrics = tmp_path / "twice" / "metrics.jsonl"
+    try:
+        for _ in range(3000):  # up to 5 minutes for the first chunk
+            if metrics.exists() and metrics.read_text().count("\n") >= 2 or first.poll() is not None:
+                break
+            time.sleep(0.1)
+        assert first.poll() is None, first.communicate()[1][-3000:]
+        code, err = train(capsys, "--run_dir", str(tmp_path), "--run_name", "twice", "--seed", "3", "--overwrite")
+        assert code == 2 and "is in use by another training process" in one_sentence(err)
+    finally:
+        first.send_signal(signal.SIGTERM)
+        _, first_err = first.communicate(timeout=300)
+    assert first.returncode == 0, first_err[-3000:]
+    assert {row["seed"] for row in runlog.read_metrics(str(metrics))} == {0}  # only the first process wrote
+
+
+def test_a_damaged_checkpoint_is_named_and_the_previous_one_offered(run, capsys):
+    state_dir = os.path.join(checkpoint.checkpoint_dir(run), "4", "state")
+    files = [os.path.join(d, f) for d, _, fs in os.walk(state_dir) for f in fs]
+    biggest = max(files, key=os.path.getsize)
+    with open(biggest, "r+b") as f:  # one flipped bit in the middle of the arrays' data
+        f.seek(os.path.getsize(biggest) // 2)
+        byte = f.read(1)
+        f.seek(-1, os.SEEK_CUR)
+        f.write(bytes([byte[0] ^ 0x10]))
+    before = snapshot(run)
+    code, err = resume(capsys, run, "--total_steps", "4096")
+    sentence = one_sentence(err)
+    assert code == 2 and "checkpoint 4 in" in sentence and "is damaged" in sentence
+    assert "the previous checkpoint is 2" in sentence
+    assert snapshot(run) == before  # nothing rewritten: config.yaml and metrics.jsonl as they were
+    with pytest.raises(checkpoint.CheckpointError, match="is damaged"):
+        load_policy(run)
+
+
+def test_a_checksum_mismatch_is_caught(run, capsys):
+    """Data that still decodes but is not what was saved (here: its recorded checksum altered instead)."""
+    meta_dir = os.path.join(checkpoint.checkpoint_dir(run), "4", "meta")
+    path = next(os.path.join(d, f) for d, _, fs in os.walk(meta_dir) for f in fs
+                if "checksums" in read(os.path.join(d, f)))
+    meta = json.loads(read(path))
+    name = sorted(meta["checksums"])[0]
+    meta["checksums"][name] = "0" * 64
+    with open(path, "w") as f:
+        json.dump(meta, f)
+    code, err = resume(capsys, run, "--total_steps", "4096")
+    assert code == 2 and f"array {name} does not match its checksum" in one_sentence(err)
+
+
+def test_a_resume_cannot_shorten_or_repeat_a_finished_run(run, capsys):
+    before = snapshot(run)
+    code, err = resume(capsys, run, "--total_steps", "1024")
+    assert code == 2 and "a resume cannot shorten a run" in one_sentence(err)
+    code, err = resume(capsys, run)
+    assert code == 2 and "has finished its 4 iterations" in one_sentence(err)
+    assert snapshot(run) == before  # summary.json keeps its real times and step rate
+
+
+@pytest.mark.parametrize(("args", "message"), [
+    (["--clip_eps", "1.5"], "clip_eps=1.5 is not accepted; it must lie in (0, 1)"),
+    (["--learning_rate", "inf"], "learning_rate=inf is not accepted; it must be a finite number"),
+    (["--learning_rate", "-1e-3"], "learning_rate=-0.001 is not accepted; it must be greater than 0"),
+    (["--total_steps", "3e9"], "total_steps=3000000000 is not accepted; a run takes at most 2,147,483,647"),
+    (["--run_name", "../../escaped"], "run_name='../../escaped' is not accepted; it must be a plain directory name"),
+    (["--num_devices", "5"], "num_devices=5 is not accepted; jax.devices() lists only 1"),
+])
+def test_values_that_would_fail_later_are_refused_first(tmp_path, capsys, args, message):
+    code, err = train(capsys, "--run_dir", str(tmp_path / "runs"), *args)
+    assert code == 2 and message in one_sentence(err)
+    assert not os.path.exists(tmp_path / "runs")  # nothing created
+
+
+def test_negative_numbers_in_any_notation_are_values():
+    config, _, _ = cli.parse(["--init_log_std", "-5e-1", "--alpha_h=1e-2"])
+    assert config.init_log_std == -0.5 and config.alpha_h == 0.01
+
+
+def test_a_run_directory_that_is_a_file_is_refused(tmp_path, capsys):
+    blocker = tmp_path / "file"
+    blocker.write_text("not a folder")
+    code, err = train(capsys, "--run_dir", str(tmp_path), "--run_name", "file")
+    assert code == 2 and "is a file, not a directory" in one_sentence(err)
+    code, err = train(capsys, "--run_dir", str(blocker), "--run_name", "x")
+    assert code == 2 and "a path component is a file" in one_sentence(err)
+    assert blocker.read_text() == "not a folder"
+
+
+@contextlib.contextmanager
+def mounted(kind, target, *options):
+    """A tmpfs or a read-only bind mount at target, or a skip where this machine does not allow mounting."""
+    os.makedirs(target, exist_ok=True)
+    if kind == "tmpfs":
+        argv = ["mount", "-t", "tmpfs", "-o", ",".join(options), "tmpfs", target]
+    else:
+        argv = ["mount", "--bind", options[0], target]
+    if shutil.which("mount") is None or subprocess.run(argv, capture_output=True).returncode != 0:
+        pytest.skip("mounting needs root with CAP_SYS_ADMIN, which this machine does not give")
+    try:
+        if kind == "bind" and subprocess.run(["mount", "-o", "remount,bind,ro", target],
+                                             capture_output=True).returncode != 0:
+            pytest.skip("this machine does not allow a read-only remount")
+        yield target
+    finally:
+        subprocess.run(["umount", "-l", target], capture_output=True)
+
+
+def test_a_read_only_run_directory_is_refused_before_anything_runs(run, tmp_path, capsys):
+    with mounted("bind", str(tmp_path / "ro"), os.path.dirname(run)) as ro:
+        ro_run = os.path.join(ro, os.path.basename(run))
+        before = snapshot(ro_run)
+        code, err = resume(capsys, ro_run, "--total_steps", "4096")
+        assert code == 2 and "permission denied or read-only" in one_sentence(err)
+        code, err = train(capsys, "--run_dir", ro, "--run_name", "new")
+        assert code == 2 and "the file system is read-only" in one_sentence(err)
+        code = evaluate.main([ro_run, "--episodes", "1"])
+        assert code == 2 and "cannot write the evaluation into" in one_sentence(capsys.readouterr().err)
+        assert snapshot(ro_run) == before
+
+
+def test_a_full_disk_during_training_is_one_sentence_naming_the_last_good_checkpoint(tmp_path):
+    with mounted("tmpfs", str(tmp_path / "small"), "size=1m") as small:
+        result = subprocess.run(
+            [sys.executable, os.path.join(ROOT, "train.py"), *TOY, "--total_steps", str(512 * 400),
+             "--checkpoint_every", "10", "--iterations_per_chunk", "10", "--run_dir", small, "--run_name", "full"],
+            capture_output=True, text=True, cwd=ROOT, timeout=600)
+        assert result.returncode == 1, result.stderr[-3000:]
+        sentence = one_sentence(result.stderr)
+        assert "no space left on the device" in sentence and "Last good checkpoint" in sentence
+        assert len(result.stderr.splitlines()) < 20, result.stderr[-3000:]  # no orbax or asyncio tracebacks
+        kept = checkpoint.saved_iterations(os.path.join(small, "full"))
+        assert kept and f"iteration {kept[-1]}" in sentence
+
+
+def test_evaluation_refuses_plans_the_run_cannot_make(run, capsys):
+    for args, message in ((["--mode", "trajectory", "--depth", "3"], "the run trained its policy on predicted states "
+                           "to depth d_pi=2"),
+                          (["--mode", "repeat", "--depth", "1000"], "it must be at most the episode length, 100"),
+                          (["--depth", "2"], "--depth has no effect with --mode mpc")):
+        assert evaluate.main([run, "--episodes", "1", *args]) == 2
+        assert message in one_sentence(capsys.readouterr().err)
+
+
+def test_load_policy_trusts_the_checkpoint_not_config_yaml(run):
+    with pytest.raises(ConfigError, match=r"seed 1 is not in .*; it has seeds \[0\]"):
+        load_policy(run, seed=1)
+    path = os.path.join(run, "config.yaml")
+    saved = yaml.safe_load(read(path))
+    for field, value in (("seeds", 2), ("task", "inverted_pendulum")):
+        with open(path, "w") as f:
+            yaml.safe_dump({**saved, field: value}, f)
+        with pytest.raises(checkpoint.CheckpointError, match=f"config.yaml says {field}=.*holds parts of two runs"):
+            load_policy(run)
+
+
+def test_a_sweep_refuses_to_resume_a_run_under_an_edited_spec(tmp_path):
+    spec = {"name": "edit", "results": str(tmp_path / "results"), "runs_dir": str(tmp_path / "runs"),
+            "common": {"task": "toy_balance", "total_steps": 512 * 8, "num_envs": 16, "num_minibatches": 4,
+                       "episode_length": 100, "iterations_per_chunk": 2, "checkpoint_every": 2},
+            "runs": [{"algo": "ppo2"}]}
+    path = tmp_path / "spec.yaml"
+    path.write_text(yaml.safe_dump(spec))
+    assert sweep.main([str(path), "--minutes", "0.001"]) == 0  # stops after its first chunk, with a checkpoint
+    run_dir = tmp_path / "runs" / "edit" / "toy_balance_ppo2"
+    assert checkpoint.saved_iterations(str(run_dir)) == [2]
+    before = snapshot(run_dir)
+    for change in ({"learning_rate": 1e-3}, {"num_minibatches": 8}):
+        path.write_text(yaml.safe_dump({**spec, "common": {**spec["common"], **change}}))
+        name, value = next(iter(change.items()))
+        with pytest.raises(ConfigError, match=f"{name}={value!r} differs from .* a resumed run may change only"):
+            sweep.run_sweep(*sweep.load_spec(str(path)))
+    assert snapshot(run_dir) == before
+
+
+@pytest.mark.parametrize(("text", "message"), [
+    ("- {task: toy_balance}\n", "must be a mapping of keys"),
+    ("common: [seeds, 2]\nruns: [{task: toy_balance}]\n", "common must be a mapping of field: value, not list"),
+    ("tasks: toy_balance\nvariants: [{algo: ppo2}]\n", "tasks must be a list of task names, not str 'toy_balance'"),
+    ("tasks: [toy_balance]\nvariants: [ppo2]\n", "every entry of variants must be a mapping of field: value"),
+    ("runs: [{task: toy_balance}]\nablation: {episodes: abc}\n", "has an ablation it cannot run"),
+    ("runs: [{task: toy_balance, clip_eps: 2}]\n", "run {'task': 'toy_balance', 'clip_eps': 2}: clip_eps=2.0 is not"),
+])
+def test_malformed_sweep_specs_get_one_sentence(tmp_path, capsys, text, message):
+    path = tmp_path / "bad.yaml"
+    path.write_text(text)
+    assert sweep.main([str(path)]) == 2
+    assert message in one_sentence(capsys.readouterr().err)
+
+
+def test_every_json_we_write_is_strict(tmp_path):
+    path = str(tmp_path / "x.json")
+    runlog.write_json(path, {"a": float("nan"), "b": [1.0, float("inf")], "c": {"d": -float("inf")}})
+    assert json.loads(read(path), parse_constant=lambda c: pytest.fail(c)) == {
+        "a": None, "b": [1.0, None], "c": {"d": None}}
