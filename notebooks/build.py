@@ -84,12 +84,12 @@ for mode in ("mpc", "trajectory", "repeat"):
     new_markdown_cell("## Render an episode\n\nbrax's HTML viewer (needs an MJX task; the toy task has nothing to "
                       "draw)."),
     new_code_cell('''from IPython.display import HTML, display
-from ppn_jax.evaluate import episode_states, render_html
+from ppn_jax.render import episode_states, render_html
 
 if env.backend == "mjx":
     pick = lambda tree: jax.tree.map(lambda x: x[0], tree)
     states, length = jax.jit(lambda: episode_states(env, agents.network, pick(agents.params), pick(agents.obs_stats),
-                                                    agents.log_std[0], jax.random.PRNGKey(0),
+                                                    jax.random.PRNGKey(0),
                                                     episode_length=agents.config.episode_length))()
     display(HTML(render_html(env, jax.device_get(states), int(length))))
 else:

@@ -1,30 +1,21 @@
-"""Tables, the paper's normal-fit CDF analysis and learning-curve plots from sweep results.
+"""Statistics, tables and learning-curve plots of sweep results (`RESULTS_DIR/<experiment>/<run>.json`, written by
+`ppn_jax.sweep`); `ppn_jax.report` turns them into docs/results.md.
 
-`python -m ppn_jax.analysis RESULTS_DIR [--out docs]` reads every run result (`RESULTS_DIR/<experiment>/<run>.json`,
-written by `ppn_jax.sweep`) and writes:
-- `RESULTS_DIR/summary.csv`: task, algo, depth, clipping, seeds, steps, mean_return, std_return (over seeds, of each
-  seed's final training return: the mean raw return of the episodes of its last 10 iterations, see
-  `runlog.final_returns`), and
-  eval_mean_return, eval_std_return (deterministic evaluation of the final policy, where the run made one);
-- `OUT/results_tables.md`: per experiment a table of mean +- std, and the CDF of a normal fitted to the seeds'
-  final returns, read at the paper's returns (ant: 2, 20, 200, 2000; walker2d: 4, 40, 400, 4000);
-  and, where results hold `ablation` (sweep specs with an `ablation` key), the transition ablation's table;
-- per experiment with a PPO2 or PPN d=2 run, Welch's t-test of every other run of its task against them, in
-  `OUT/results_tables.md` and in `OUT/results.md` between `<!-- comparison: EXPERIMENT -->` and
-  `<!-- end comparison -->` markers;
-- `OUT/figures/<experiment>.png`: learning curves, one panel per task, variants overlaid, mean and one-std band.
-Standard deviations are over seeds with ddof = 0 (the normal fit's maximum-likelihood scale).
+A seed's final return is its training return: the mean raw return of the episodes of its last 10 iterations
+(`runlog.final_returns`); the evaluation return is a deterministic evaluation of the final policy, where the run
+made one. Standard deviations are over seeds with ddof = 0 (the normal fit's maximum-likelihood scale). Runs are
+compared by Welch's t-test (two-sided) against their experiment's PPO2 and PPN d=2; the paper's analysis fits a
+normal to the seeds' final returns and reads its CDF at fixed returns (ant: 2, 20, 200, 2000; walker2d: 4, 40,
+400, 4000).
 """
 
 from __future__ import annotations
 
-import argparse
 import csv
 import glob
 import json
 import os
 import re
-import sys
 import warnings
 from typing import Any
 
@@ -113,70 +104,8 @@ def write_summary_csv(rows: list[dict[str, Any]], path: str) -> None:
         writer.writerows(rows)
 
 
-def _pm(mean, std) -> str:
+def pm(mean, std) -> str:
     return "" if mean is None else f"{mean:.1f} +- {std:.1f}"
-
-
-def _cell(row: dict[str, Any]) -> str:
-    text = _pm(row["mean_return"], row["std_return"])
-    if row["eval_mean_return"] is not None:
-        text += f" (eval {_pm(row['eval_mean_return'], row['eval_std_return'])})"
-    return text + f" [{row['seeds']} seeds]"
-
-
-def tables_markdown(results: list[dict[str, Any]]) -> str:
-    rows = summary_rows(results)
-    out = []
-    for experiment in sorted({r["experiment"] for r in rows}):
-        chosen = [r for r in rows if r["experiment"] == experiment]
-        variants = sorted({r["variant"] for r in chosen}, key=variant_order)
-        out += [f"## {experiment}", "", "Final training return (mean +- std over seeds; eval: deterministic).", "",
-                "| task | " + " | ".join(variants) + " |", "| --- |" + " --- |" * len(variants)]
-        for task in sorted({r["task"] for r in chosen}):
-            cells = []
-            for v in variants:
-                match = [r for r in chosen if r["task"] == task and r["variant"] == v]
-                cells.append("; ".join(_cell(r) for r in match))
-            out.append(f"| {task} | " + " | ".join(cells) + " |")
-        out.append("")
-        for task, points in CDF_POINTS.items():
-            cdf_runs = [r for r in results if r["experiment"] == experiment and r["task"] == task]
-            if not cdf_runs:
-                continue
-            out += [f"{task}: a normal fitted to the seeds' final returns, P(return <= x).", "",
-                    "| variant | " + " | ".join(f"x = {x}" for x in points) + " |", "| --- |" + " --- |" * len(points)]
-            for r in sorted(cdf_runs, key=by_variant):
-                values = [v for v in r["final_return_by_seed"].values() if v is not None]
-                out.append(f"| {variant(r)} | " + " | ".join(f"{p:.3f}" for p in normal_cdf(values, points)) + " |")
-            out.append("")
-        out += comparison_table([r for r in results if r["experiment"] == experiment])
-        out += ablation_table([r for r in results if r["experiment"] == experiment and r.get("ablation")])
-    return "\n".join(out)
-
-
-BLOCK = re.compile(r"(<!-- comparison: (?P<experiment>[\w-]+)(?: vs (?P<controls>[\w-]+))? -->\n).*?"
-                   r"(<!-- end comparison -->)", re.S)
-
-
-def fill_report(path: str, results: list[dict[str, Any]]) -> bool:
-    """Rewrite the computed tables in a hand-written report: between `<!-- comparison: EXPERIMENT -->` (or
-    `<!-- comparison: EXPERIMENT vs OTHER -->`, controls from OTHER) and `<!-- end comparison -->` goes that
-    experiment's comparison table. True if the file changed."""
-    if not os.path.exists(path):
-        return False
-    with open(path) as f:
-        text = f.read()
-
-    def table(match):
-        chosen = [r for r in results if r["experiment"] == match["experiment"]]
-        controls = [r for r in results if r["experiment"] == match["controls"]] if match["controls"] else None
-        return match[1] + "\n".join(comparison_table(chosen, controls)) + match[4]
-
-    filled = BLOCK.sub(table, text)
-    if filled != text:
-        with open(path, "w") as f:
-            f.write(filled)
-    return filled != text
 
 
 def welch_p(a, b) -> float | None:
@@ -216,7 +145,7 @@ def comparison_table(results: list[dict[str, Any]], control_results: list[dict[s
             for control in controls.values():
                 p = None if control is r else welch_p(values, list(control["final_return_by_seed"].values()))
                 cells.append("" if p is None else f"{p:.3f}")
-            out.append(f"| {task} | {variant(r)} | {_pm(*stats(r['final_return_by_seed']))} [{r['seeds']}] | "
+            out.append(f"| {task} | {variant(r)} | {pm(*stats(r['final_return_by_seed']))} [{r['seeds']}] | "
                        + " | ".join(cells) + " |")
     return out + [""] if out else []
 
@@ -229,7 +158,7 @@ def ablation_table(results: list[dict[str, Any]]) -> list[str]:
     out = ["Transition ablation: return (sampled actions, plan length d = d_pi) by action selection.", "",
            "| task | variant | " + " | ".join(modes) + " |", "| --- | --- |" + " --- |" * len(modes)]
     for r in sorted(results, key=lambda r: (r["task"], by_variant(r))):
-        cells = [_pm(*stats(r["ablation"][m])) if m in r["ablation"] else "" for m in modes]
+        cells = [pm(*stats(r["ablation"][m])) if m in r["ablation"] else "" for m in modes]
         out.append(f"| {r['task']} | {variant(r)} | " + " | ".join(cells) + " |")
     return out + [""]
 
@@ -273,41 +202,3 @@ def plot_experiment(results: list[dict[str, Any]], path: str) -> None:
     fig.tight_layout()
     fig.savefig(path, dpi=100)
     plt.close(fig)
-
-
-def analyse(results_dir: str, out_dir: str) -> dict[str, str]:
-    results = load_results(results_dir)
-    if not results:
-        raise FileNotFoundError(f"no run results under {results_dir}/<experiment>/<run>.json")
-    written = {"summary": os.path.join(results_dir, "summary.csv"),
-               "tables": os.path.join(out_dir, "results_tables.md")}
-    write_summary_csv(summary_rows(results), written["summary"])
-    os.makedirs(os.path.join(out_dir, "figures"), exist_ok=True)
-    with open(written["tables"], "w") as f:
-        f.write("# Result tables\n\nWritten by `python -m ppn_jax.analysis`.\n\n" + tables_markdown(results))
-    if fill_report(os.path.join(out_dir, "results.md"), results):
-        written["report"] = os.path.join(out_dir, "results.md")
-    for experiment in sorted({r["experiment"] for r in results}):
-        path = os.path.join(out_dir, "figures", f"{experiment}.png")
-        plot_experiment([r for r in results if r["experiment"] == experiment], path)
-        written[experiment] = path
-    return written
-
-
-def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog="python -m ppn_jax.analysis", description=__doc__.splitlines()[0])
-    parser.add_argument("results_dir")
-    parser.add_argument("--out", default="docs")
-    args = parser.parse_args(argv)
-    try:
-        written = analyse(args.results_dir, args.out)
-    except FileNotFoundError as e:
-        print(f"error: {e}", file=sys.stderr)
-        return 2
-    for name, path in written.items():
-        print(f"{name}: {path}")
-    return 0
-
-
-if __name__ == "__main__":
-    sys.exit(main())

@@ -26,36 +26,12 @@ from ppn_jax.config import Config, to_dict
 from ppn_jax.rundir import RunDirError, describe_os_error
 
 CHECKPOINT_DIR = "checkpoints"
-_ABANDONED_READ = "_read_array_index_and_device_put"
 _abandoned_io = False  # set once a restore or a save here has failed, leaving orbax's other reads or writes behind
 
 
-def is_abandoned_read(unraisable) -> bool:
-    """Whether an error Python could not raise (sys.unraisablehook's argument) comes from the reads a failed restore
-    left behind: orbax reads the arrays concurrently and, when one fails, drops the others' coroutines (their errors
-    surface as they are collected) and closes its event loop, onto which TensorStore's threads still try to post
-    the reads' results ("Event loop is closed"). Both only repeat the CheckpointError already reported."""
-    if getattr(unraisable.object, "__qualname__", "") == _ABANDONED_READ:
-        return True
-    value = unraisable.exc_value
-    return (threading.current_thread() is not threading.main_thread() and isinstance(value, RuntimeError)
-            and str(value) == "Event loop is closed")
-
-
-class _HideAbandonedReads:
-    """An unraisable hook that drops the abandoned reads' errors and passes every other one on."""
-
-    def __init__(self, previous):
-        self.previous = previous
-
-    def __call__(self, unraisable) -> None:
-        if not is_abandoned_read(unraisable):
-            self.previous(unraisable)
-
-
 def exit_command(code: int) -> NoReturn:
-    """End a command with `code`; after a failed restore or save (see is_abandoned_read, _read and _quiet_failures)
-    without the interpreter's shutdown, flushing our own output first."""
+    """End a command with `code`; after a failed restore or save (see `_orbax_io`) without the interpreter's
+    shutdown, which would print the abandoned reads' and writes' errors, flushing our own output first."""
     if _abandoned_io:
         sys.stdout.flush()
         sys.stderr.flush()
@@ -132,10 +108,13 @@ def nest(flat: dict[str, Any]) -> dict[str, Any]:
 
 
 @contextlib.contextmanager
-def _quiet_failures() -> Iterator[None]:
-    """While saving: a refused write is reported once, as our RunDirError, so orbax's own error logs and the errors
-    of the concurrent writes it abandons (which would print tracebacks, some at the interpreter's shutdown) are held
-    back: after a failure the hook stays, and exit_command skips the shutdown."""
+def _orbax_io() -> Iterator[None]:
+    """Around one orbax save or restore. Orbax reads and writes arrays concurrently; when one fails it drops the
+    others, whose errors surface later as "exception ignored" tracebacks (dropped coroutines, TensorStore threads
+    posting onto a closed event loop, the writer thread's own report), some at the interpreter's shutdown. The
+    failure is reported once, as our one-sentence error, so while orbax works its error logs and those leftovers are
+    held back, and after a failure they stay held back for good: exit_command then ends the command without the
+    shutdown. Nothing here depends on orbax's internals, only on Python's hooks."""
     global _abandoned_io
     absl = logging.getLogger("absl")
     previous = absl.level, sys.unraisablehook, threading.excepthook
@@ -201,7 +180,7 @@ class Saver:
         flat = flatten(state)
         meta = {**meta, "checksums": checksums(flat)}
         try:
-            with _quiet_failures():
+            with _orbax_io():
                 self._manager.save(iteration, args=ocp.args.Composite(
                     state=ocp.args.StandardSave(flat), meta=ocp.args.JsonSave(meta)), force=True)
                 self._manager.wait_until_finished()
@@ -252,24 +231,17 @@ def corrupt(run_dir: str, iteration: int, detail: str) -> CheckpointError:
 
 def _read(run_dir: str, iteration: int, read):
     """read(manager) on a read-only manager; a damaged checkpoint becomes one CheckpointError sentence."""
-    global _abandoned_io
     manager = _manager(run_dir, None, read_only=True)
-    previous_hook = sys.unraisablehook
-    sys.unraisablehook = _HideAbandonedReads(previous_hook)  # a failing read leaves the others behind at once
     try:
-        result = read(manager)
+        with _orbax_io():
+            return read(manager)
     except CheckpointError:
         raise
     except Exception as e:  # orbax raises many kinds for damaged files
-        # Keep the hook, and let exit_command skip the interpreter's shutdown, which would print the rest of the
-        # abandoned reads' errors (never-awaited coroutines, asyncio's "exception was never retrieved").
-        _abandoned_io = True
         detail = f": {str(e).splitlines()[0][:160]}" if str(e) else ""
         raise corrupt(run_dir, iteration, f"{type(e).__name__}{detail}") from None
     finally:
         manager.close()
-    sys.unraisablehook = previous_hook
-    return result
 
 
 def verify(run_dir: str, iteration: int, flat: dict[str, Any], meta: dict[str, Any]) -> None:

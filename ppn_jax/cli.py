@@ -15,7 +15,18 @@ import os
 import sys
 from typing import NoReturn
 
-from ppn_jax.config import FIELDS, Config, ConfigError, coerce, field_help, field_kind, load_yaml, validate
+from ppn_jax.config import (
+    FIELDS,
+    Config,
+    ConfigError,
+    base_type,
+    coerce,
+    field_help,
+    field_kind,
+    load_yaml,
+    optional,
+    validate,
+)
 from ppn_jax.rundir import RunDirError, holds_run, resume_config
 from ppn_jax.runlog import run_path, strict
 
@@ -36,10 +47,20 @@ def build_parser() -> argparse.ArgumentParser:
     for name in FIELDS:
         parser.add_argument(
             f"--{name}",
-            metavar="VALUE",
+            metavar=accepted(name),
             help=f"{field_help(name)} [{field_kind(name)}; default {getattr(defaults, name)!r}]",
         )
     return parser
+
+
+def accepted(name: str) -> str:
+    """What a field takes, for --help: its choices, or its type (and 'none' where it may be left unset). The
+    values are parsed and checked by `config` itself, so a wrong one gets our one-sentence message."""
+    f = FIELDS[name]
+    if "choices" in f.metadata:
+        return "{" + ",".join(f.metadata["choices"]) + "}"
+    kind = {int: "INT", float: "FLOAT", bool: "{true,false}", str: "TEXT"}[base_type(name)]
+    return f"{kind}|none" if optional(name) else kind
 
 
 def join_values(argv: list[str]) -> list[str]:

@@ -3,11 +3,11 @@
 Every field carries its help text and its kind:
 
 - ``static``: a compile-time constant (a shape, a count, a choice of code path). Changing it recompiles.
-- ``traced``: a number that enters the compiled program as an array (`HyperParams`), so it can differ per
-  vmapped agent without recompiling.
+- ``traced``: a number that enters the compiled program as an array (`program.HyperParams`), so it can differ
+  per vmapped agent without recompiling.
 - ``variant``: the algorithm's choices (algorithm, depths, clipping scheme). Each agent carries them as traced
   values, so runs that differ only in variant and traced fields train side by side in one compiled program, sized
-  for the largest depth among them (`ProgramShape`); a lone run's program is sized for itself.
+  for the largest depth among them (`program.ProgramShape`); a lone run's program is sized for itself.
 - ``host``: used only by the command on the host (paths, display).
 
 `validate` checks everything before anything is compiled and raises `ConfigError` with one sentence naming
@@ -65,13 +65,15 @@ class Config:
     """Everything a run needs. Defaults are the paper's (OpenAI baselines PPO2 on MuJoCo) unless noted."""
 
     # --- task and algorithm -------------------------------------------------------------------------------
-    task: str = _field("inverted_pendulum", "static", f"Environment: one of {', '.join(TASKS)}.")
-    algo: str = _field("ppn", "variant", "Algorithm: 'ppn' or 'ppo2' (PPN with alpha_r=0, d_pi=1, d_v=0).")
+    task: str = _field("inverted_pendulum", "static", f"Environment: one of {', '.join(TASKS)}.", choices=TASKS)
+    algo: str = _field(
+        "ppn", "variant", "Algorithm: 'ppn' or 'ppo2' (PPN with alpha_r=0, d_pi=1, d_v=0).", choices=ALGOS
+    )
     network: str = _field(
         "ppn",
         "static",
         "Network: 'ppn' (encoder + transition + heads, 128 tanh; PPO2 uses its encoder and heads) or "
-        "'baselines' (separate 64x64 tanh actor and critic, PPO2 only).",
+        "'baselines' (separate 64x64 tanh actor and critic, PPO2 only).", choices=NETWORKS
     )
     hidden_size: int = _field(128, "static", "Width of every hidden layer and of the abstract state (ppn network).")
     project_states: bool = _field(
@@ -82,7 +84,8 @@ class Config:
     reset_states: str = _field(
         "every_step", "static", "Where an env whose episode ended restarts: 'every_step' (a fresh random state made "
         "at that step: exact, and costs one vectorised reset per step) or 'per_segment' (one fresh state per env "
-        "made when the segment starts; an env ending twice in one segment restarts from the same state)."
+        "made when the segment starts; an env ending twice in one segment restarts from the same state).",
+        choices=RESET_STATES
     )
 
     # --- sizes ----------------------------------------------------------------------------------------------
@@ -101,7 +104,8 @@ class Config:
     parallel: str = _field(
         "auto", "static", "How a program spreads over devices: 'auto' (the seed axis over the most devices that "
         "divide the agent count), 'seeds' (agents split across devices), 'envs' (each agent's envs split across "
-        "devices, gradients averaged) or 'none' (one device). Results do not depend on it beyond float rounding."
+        "devices, gradients averaged) or 'none' (one device). Results do not depend on it beyond float rounding.",
+        choices=PARALLEL_MODES
     )
     num_devices: int = _field(0, "static", "Devices to use (0: every device jax.devices() lists).")
 
@@ -114,12 +118,13 @@ class Config:
     alpha_r: float | None = _field(None, "traced", "Reward-loss coefficient (ppn default 1.0); ppo2 uses 0.")
     alpha_h: float = _field(0.0, "traced", "Entropy coefficient.")
     clipping: str = _field(
-        "grounded", "variant", "PPN clipping scheme: 'grounded', 'ungrounded' or 'none' (heads unclipped)."
+        "grounded", "variant", "PPN clipping scheme: 'grounded', 'ungrounded' or 'none' (heads unclipped).",
+        choices=CLIPPING_SCHEMES
     )
     depth_weighting: str = _field(
         "mean", "variant", "How each head's terms over depth are weighed: 'mean' (the paper's: the average of the "
         "valid terms, so the real state's term weighs 1/(number of terms)) or 'real_state_full' (the real state's "
-        "term at full weight, plus the average of the valid deeper terms)."
+        "term at full weight, plus the average of the valid deeper terms).", choices=DEPTH_WEIGHTINGS
     )
     encoder_model_gradients: bool = _field(
         True, "variant", "Let the terms at depths >= 1 (predicted states) train the encoder through the transition; "
@@ -128,12 +133,14 @@ class Config:
     reward_target: str = _field(
         "scaled", "variant", "What the reward head predicts: 'scaled' (the reward the learner sees, after reward "
         "normalisation) or 'standardized' (that reward standardised by its mean and std over each iteration's "
-        "batch, so the reward loss does not vanish when rewards are small)."
+        "batch, so the reward loss does not vanish when rewards are small).", choices=REWARD_TARGETS
     )
-    regression_loss: str = _field("huber", "static", "Value and reward loss h: 'huber' (delta 1) or 'squared' (d^2/2).")
+    regression_loss: str = _field(
+        "huber", "static", "Value and reward loss h: 'huber' (delta 1) or 'squared' (d^2/2).", choices=REGRESSION_LOSSES
+    )
     unroll_depth: bool = _field(
         True, "static", "Unroll the loss's depth rollout (a lax.scan over the transition) into straight-line code: no "
-        "device loop in every minibatch step (faster on a GPU; compile time measured flat up to depth 10). Results "
+        "device loop in every minibatch step (faster on a GPU; compile time grows little with depth). Results "
         "do not change beyond float rounding."
     )
 
@@ -153,7 +160,7 @@ class Config:
         "schedule",
         "static",
         "'schedule': std decays exponentially from sigma_start to sigma_end over the run (the paper's f_Sigma); "
-        "'learned': a state-independent log-std parameter.",
+        "'learned': a state-independent log-std parameter.", choices=STD_MODES
     )
     sigma_start: float = _field(0.5, "traced", "Policy std at the start of the schedule (PPO's Roboschool -0.7).")
     sigma_end: float = _field(0.2, "traced", "Policy std at the end of the schedule (PPO's Roboschool -1.6).")
@@ -241,14 +248,14 @@ def field_help(name: str) -> str:
     return FIELDS[name].metadata["help"]
 
 
-def _base_type(name: str) -> type:
+def base_type(name: str) -> type:
     """The scalar type of a field (int, float, bool, str), unwrapping `X | None`."""
     hint = typing.get_type_hints(Config)[name]
     args = [a for a in typing.get_args(hint) if a is not type(None)]
     return args[0] if args else hint
 
 
-def _optional(name: str) -> bool:
+def optional(name: str) -> bool:
     return type(None) in typing.get_args(typing.get_type_hints(Config)[name])
 
 
@@ -256,12 +263,12 @@ def coerce(name: str, value: Any) -> Any:
     """Turn a YAML or command-line value into the field's type, or raise ConfigError."""
     if name not in FIELDS:
         raise ConfigError(f"unknown config field '{name}'; accepted fields: {', '.join(FIELDS)}.")
-    kind = _base_type(name)
+    kind = base_type(name)
     if value is None:
-        if _optional(name):
+        if optional(name):
             return None
         raise ConfigError(f"{name} must be given a {kind.__name__}, not null.")
-    if isinstance(value, str) and value.lower() in ("none", "null") and _optional(name):
+    if isinstance(value, str) and value.lower() in ("none", "null") and optional(name):
         return None
     if kind is bool:
         if isinstance(value, bool):
@@ -347,16 +354,9 @@ def _unit_interval(config: Config, name: str) -> None:
 
 def validate(config: Config) -> Config:
     """Check every field; return the config unchanged or raise ConfigError with one sentence."""
-    _choice(config, "task", TASKS)
-    _choice(config, "algo", ALGOS)
-    _choice(config, "network", NETWORKS)
-    _choice(config, "clipping", CLIPPING_SCHEMES)
-    _choice(config, "regression_loss", REGRESSION_LOSSES)
-    _choice(config, "std_mode", STD_MODES)
-    _choice(config, "parallel", PARALLEL_MODES)
-    _choice(config, "reset_states", RESET_STATES)
-    _choice(config, "depth_weighting", DEPTH_WEIGHTINGS)
-    _choice(config, "reward_target", REWARD_TARGETS)
+    for name, f in FIELDS.items():
+        if "choices" in f.metadata:
+            _choice(config, name, f.metadata["choices"])
     for name in (
         "hidden_size", "episode_length", "num_envs", "unroll_length", "num_minibatches", "num_epochs",
         "total_steps", "iterations_per_chunk", "seeds", "learning_rate", "clip_eps", "value_clip_eps",
@@ -423,93 +423,3 @@ def validate(config: Config) -> Config:
             "the depth rollout needs max(d_pi, d_v + 1, d_r) <= unroll_length.",
         )
     return config
-
-
-class HyperParams(typing.NamedTuple):
-    """The traced fields as float32 scalars, and the variant fields as the loss reads them: carried in the training
-    state, so a vmapped run may vary them per agent without recompiling."""
-
-    learning_rate: Any
-    max_grad_norm: Any
-    gamma: Any
-    gae_lambda: Any
-    clip_eps: Any
-    value_clip_eps: Any
-    reward_clip_eps: Any
-    alpha_v: Any
-    alpha_r: Any
-    alpha_h: Any
-    sigma_start: Any
-    sigma_end: Any
-    init_log_std: Any
-    obs_clip: Any
-    reward_clip: Any
-    d_pi: Any  # int32: policy terms at depths i < d_pi
-    d_v: Any  # int32: value terms at depths i <= d_v
-    d_r: Any  # int32: reward terms at depths i < d_r
-    clip_heads: Any  # bool: value and reward heads clipped (not the 'none' scheme)
-    ungrounded: Any  # bool: clip around the old parameters' depth rollout
-    real_state_full: Any  # bool: depth_weighting 'real_state_full'
-    encoder_model_gradients: Any  # bool: depth >= 1 terms train the encoder
-    standardize_reward_target: Any  # bool: reward_target 'standardized'
-
-
-VARIANT_HYPERPARAMS = ("d_pi", "d_v", "d_r", "clip_heads", "ungrounded", "real_state_full", "encoder_model_gradients",
-                       "standardize_reward_target")
-
-
-def hyperparams(config: Config) -> HyperParams:
-    import jax.numpy as jnp
-
-    values = {name: getattr(config, name) for name in HyperParams._fields if name not in VARIANT_HYPERPARAMS}
-    values["value_clip_eps"] = config.clip_eps if config.value_clip_eps is None else config.value_clip_eps
-    values["reward_clip_eps"] = config.clip_eps if config.reward_clip_eps is None else config.reward_clip_eps
-    values["alpha_r"] = config.reward_coef
-    values = {name: jnp.asarray(value, jnp.float32) for name, value in values.items()}
-    d_pi, d_v, d_r = config.depths
-    values.update(d_pi=jnp.int32(d_pi), d_v=jnp.int32(d_v), d_r=jnp.int32(d_r),
-                  clip_heads=jnp.bool_(config.clipping != "none"),
-                  ungrounded=jnp.bool_(config.clipping == "ungrounded"),
-                  real_state_full=jnp.bool_(config.depth_weighting == "real_state_full"),
-                  encoder_model_gradients=jnp.bool_(config.encoder_model_gradients),
-                  standardize_reward_target=jnp.bool_(config.reward_target == "standardized"))
-    return HyperParams(**values)
-
-
-class ProgramShape(typing.NamedTuple):
-    """The compile-time sizes of the update, shared by every agent of one program."""
-
-    num_states: int  # abstract states s^0..s^{S-1} rolled out: the largest num_states of the agents
-    use_reward: bool  # some agent trains the reward head (d_r > 0)
-    ungrounded: bool  # some agent needs the ungrounded references
-    real_state_full: bool  # some agent weighs the real state's terms in full
-    stop_encoder_gradients: bool  # some agent keeps depth >= 1 terms from training the encoder
-
-
-def program_shape(configs: typing.Sequence[Config]) -> ProgramShape:
-    return ProgramShape(
-        num_states=max(c.num_states for c in configs),
-        use_reward=any(c.depths[2] > 0 for c in configs),
-        ungrounded=any(c.clipping == "ungrounded" for c in configs),
-        real_state_full=any(c.depth_weighting == "real_state_full" for c in configs),
-        stop_encoder_gradients=any(not c.encoder_model_gradients for c in configs),
-    )
-
-
-# Host fields that the shared chunk loop of one program reads, so its runs must agree on them.
-SHARED_HOST_FIELDS = ("checkpoint_every",)
-
-
-def program_key(config: Config) -> tuple:
-    """Runs with equal keys can train in one compiled program: they agree on every static field."""
-    return tuple((name, getattr(config, name)) for name in FIELDS
-                 if field_kind(name) == "static" or name in SHARED_HOST_FIELDS)
-
-
-def check_shareable(configs: typing.Sequence[Config]) -> None:
-    """ConfigError naming the first field that keeps these runs from sharing one program."""
-    first = program_key(configs[0])
-    for config in configs[1:]:
-        for (name, want), (_, value) in zip(first, program_key(config), strict=True):
-            _check(value == want, f"{name}={value!r} differs from {want!r}: runs in one program may differ only "
-                   "in traced, variant and host fields.")

@@ -5,27 +5,24 @@
   drawn from the policy predicted at the predicted state; execute those d actions.
 - ``repeat``: every d steps, draw one action from the policy and execute it d times.
 
-A planner maps (params, normalised obs [E, O], log_std [A], key) to a plan of actions [E, d, A]; `run_episodes`
-executes plans in the MJX task. All pure and jit-able.
+A planner maps (params, obs_stats, raw obs [E, O], obs_clip, log_std [A], key) to a plan of actions [E, d, A]
+(obs_stats None: observations not normalised); `run_episodes` executes plans in the MJX task. All pure and
+jit-able.
 """
 
 from __future__ import annotations
 
 import functools
 import os
-
-# MuJoCo picks its GL backend when first imported; headless machines need EGL (a GPU's, or Mesa's on a CPU).
-os.environ.setdefault("MUJOCO_GL", "egl")
-
-from collections.abc import Callable  # noqa: E402
+from collections.abc import Callable
 from typing import NamedTuple
 
-import jax  # noqa: E402
-import jax.numpy as jnp  # noqa: E402
-import numpy as np  # noqa: E402
+import jax
+import jax.numpy as jnp
+import numpy as np
 
-from ppn_jax import core, distribution, envs, normalize  # noqa: E402
-from ppn_jax.networks import Network  # noqa: E402
+from ppn_jax import core, distribution, envs, normalize
+from ppn_jax.networks import Network, act, observe
 
 MODES = ("mpc", "trajectory", "repeat")
 
@@ -35,26 +32,25 @@ def _draw(key, mean, log_std, deterministic: bool):
 
 
 def make_planner(mode: str, net: Network, depth: int, deterministic: bool) -> Callable:
-    """The plan of the next `depth` actions (1 for mpc): (params, obs [E, O], log_std, key) -> [E, d, A]."""
+    """The plan of the next `depth` actions (1 for mpc): (params, obs_stats, obs [E, O], obs_clip, log_std, key) ->
+    [E, d, A]."""
     if mode == "mpc":
 
-        def plan(params, obs, log_std, key):
-            mean = net.policy_mean(params, net.encode(params, obs))
-            return _draw(key, mean, log_std, deterministic)[:, None]
+        def plan(params, obs_stats, obs, obs_clip, log_std, key):
+            return _draw(key, act(net, params, obs_stats, obs, obs_clip), log_std, deterministic)[:, None]
 
     elif mode == "repeat":
 
-        def plan(params, obs, log_std, key):
-            mean = net.policy_mean(params, net.encode(params, obs))
-            action = _draw(key, mean, log_std, deterministic)
+        def plan(params, obs_stats, obs, obs_clip, log_std, key):
+            action = _draw(key, act(net, params, obs_stats, obs, obs_clip), log_std, deterministic)
             return jnp.repeat(action[:, None], depth, axis=1)
 
     elif mode == "trajectory":
         if net.transition is None:
             raise ValueError("trajectory planning needs a network with a transition model (network 'ppn')")
 
-        def plan(params, obs, log_std, key):
-            state, actions = net.encode(params, obs), []
+        def plan(params, obs_stats, obs, obs_clip, log_std, key):
+            state, actions = net.encode(params, observe(obs_stats, obs, obs_clip)), []
             for i in range(depth):  # d calls of the core module per real observation
                 mean = net.policy_mean(params, state)
                 # The first action's key is mpc's and repeat's, so at d = 1 the three modes take the same actions.
@@ -109,14 +105,11 @@ def run_episodes(
     first_states = env_state.inner
     zeros = jnp.zeros((num_episodes,))
 
-    def observe(obs):
-        return obs if obs_stats is None else normalize.normalize(obs_stats, obs, obs_clip)
-
     def one_step(carry: _EvalCarry, t):
         key, plan_key = jax.random.split(carry.key)
         plan = jax.lax.cond(
             t % horizon == 0,
-            lambda: planner(params, observe(carry.env_state.obs), log_std, plan_key),
+            lambda: planner(params, obs_stats, carry.env_state.obs, obs_clip, log_std, plan_key),
             lambda: carry.plan,
         )
         action = jnp.clip(plan[:, t % horizon], -1.0, 1.0)
@@ -156,63 +149,6 @@ def _seeds_program(env, net: Network, episode_options: tuple) -> Callable:
     return jax.jit(jax.vmap(one_seed))
 
 
-def episode_states(env, net: Network, params, obs_stats, log_std, key, *, episode_length: int, obs_clip=10.0):
-    """One deterministic mpc episode of a single env: (pipeline states stacked [T, ...], its length)."""
-    planner = make_planner("mpc", net, 1, deterministic=True)
-    env_state = envs.reset(env, key, 1)
-
-    first_state = env_state.inner
-
-    def one_step(carry, _):
-        env_state, alive, key = carry
-        key, plan_key = jax.random.split(key)
-        obs = env_state.obs if obs_stats is None else normalize.normalize(obs_stats, env_state.obs, obs_clip)
-        action = jnp.clip(planner(params, obs, log_std, plan_key)[:, 0], -1.0, 1.0)
-        env_state, result = envs.step(env, env_state, action, first_state, episode_length)
-        pipeline_state = jax.tree.map(lambda x: x[0], env_state.inner.pipeline_state)
-        return (env_state, alive & ~(result.terminated[0] | result.truncated[0]), key), (pipeline_state, alive)
-
-    _, (states, alive) = jax.lax.scan(one_step, (env_state, jnp.array(True), key), None, length=episode_length)
-    return states, jnp.sum(alive)
-
-
-def render_html(env, states, length: int) -> str:
-    """brax's HTML viewer (three.js, loaded from a CDN by the browser) of the first `length` stacked states."""
-    from brax.io import html
-
-    frames = [jax.tree.map(lambda x, t=t: x[t], states) for t in range(length)]
-    return html.render(env.sys, frames)
-
-
-def render_mp4(env, states, length: int, path: str, width: int = 480, height: int = 360) -> None:
-    """An MP4 of the first `length` stacked states through MuJoCo's renderer (needs GL and imageio-ffmpeg).
-
-    The camera tracks the first body, so a running agent stays in view.
-    """
-    import imageio.v2 as imageio
-    import mujoco
-
-    model = env.sys.mj_model
-    data = mujoco.MjData(model)
-    camera = mujoco.MjvCamera()
-    mujoco.mjv_defaultFreeCamera(model, camera)
-    camera.type = mujoco.mjtCamera.mjCAMERA_TRACKING
-    camera.trackbodyid = 1
-    camera.distance, camera.elevation = 4.0, -15.0
-    renderer = mujoco.Renderer(model, height, width)
-    frames = []
-    try:
-        q, qd = np.asarray(states.q), np.asarray(states.qd)
-        for t in range(length):
-            data.qpos[:], data.qvel[:] = q[t], qd[t]
-            mujoco.mj_forward(model, data)
-            renderer.update_scene(data, camera)
-            frames.append(renderer.render())
-    finally:
-        renderer.close()
-    imageio.mimwrite(path, frames, fps=max(1, round(1.0 / float(env.dt))), macro_block_size=8)
-
-
 def evaluate_agents(agents, mode: str, depth: int, episodes: int, deterministic: bool) -> dict:
     """Every seed of loaded `agents` (`policy.load_agents`) for `episodes` episodes in `mode`: a JSON-ready report
     with the returns and lengths of every episode and the mean and std over seeds of each seed's mean return."""
@@ -242,6 +178,7 @@ def main(argv: list[str] | None = None) -> int:
     from ppn_jax.checkpoint import CheckpointError, quiet_logs
     from ppn_jax.config import ConfigError
     from ppn_jax.policy import load_agents
+    from ppn_jax.render import episode_states, render_html, render_mp4
     from ppn_jax.rundir import describe_os_error
     from ppn_jax.runlog import write_json
 
@@ -296,12 +233,12 @@ def main(argv: list[str] | None = None) -> int:
         print(f"error: could not write the evaluation ({describe_os_error(e)}).", file=sys.stderr)
         return 1
     if args.render:
-        render = jax.jit(lambda p, s, ls, c, k: episode_states(env, agents.network, p, s, ls, k,
-                                                               episode_length=config.episode_length, obs_clip=c))
+        render = jax.jit(lambda p, s, c, k: episode_states(env, agents.network, p, s, k,
+                                                           episode_length=config.episode_length, obs_clip=c))
         for k, seed in enumerate(agents.seeds):
             pick = lambda tree, k=k: jax.tree.map(lambda x: x[k], tree)  # noqa: E731
             states, length = render(pick(agents.params), pick(stats) if stats is not None else None,
-                                    agents.log_std[k], agents.obs_clip[k], jax.random.PRNGKey(seed))
+                                    agents.obs_clip[k], jax.random.PRNGKey(seed))
             states = jax.device_get(states)
             path = os.path.join(args.run_dir, f"episode_seed{seed}.html")
             with open(path, "w") as f:

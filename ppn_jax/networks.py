@@ -14,6 +14,8 @@ import flax.linen as nn
 import jax
 import jax.numpy as jnp
 
+from ppn_jax import normalize
+
 
 def unit_length(z: jax.Array) -> jax.Array:
     """P(z) = z / max(|z|, 1e-6) over the last axis (TreeQN's projection of the abstract state)."""
@@ -103,6 +105,18 @@ class BaselinesModel(nn.Module):
 
     def __call__(self, obs, a):
         return self.policy_mean(obs), self.value(obs)
+
+
+def observe(obs_stats, obs: jax.Array, obs_clip) -> jax.Array:
+    """The network's input for raw observations [..., O]: normalised with the frozen running statistics, clipped to
+    [-obs_clip, obs_clip]; obs_stats None (a run without observation normalisation) passes them through."""
+    return obs if obs_stats is None else normalize.normalize(obs_stats, obs, obs_clip)
+
+
+def act(net: Network, params, obs_stats, obs: jax.Array, obs_clip) -> jax.Array:
+    """The policy mean [..., A] for raw observations [..., O]: normalise, encode, policy head. Every place that acts
+    (the rollout, evaluation and its planners, load_policy) goes through here."""
+    return net.policy_mean(params, net.encode(params, observe(obs_stats, obs, obs_clip)))
 
 
 class Network(NamedTuple):

@@ -15,7 +15,7 @@ import jax.numpy as jnp
 
 from ppn_jax import checkpoint, distribution, normalize
 from ppn_jax.config import Config, ConfigError, from_dict, validate
-from ppn_jax.networks import Network, make_network
+from ppn_jax.networks import Network, act, make_network
 from ppn_jax.rundir import saved_config
 
 
@@ -103,10 +103,9 @@ def load_policy(run_dir: str, seed: int | None = None, iteration: int | None = N
     stats = None if agents.obs_stats is None else _select(agents.obs_stats, k)
     obs_clip = agents.obs_clip[k]
 
-    def act(obs, key=None):
-        x = obs if stats is None else normalize.normalize(stats, obs, obs_clip)
-        mean = net.policy_mean(params, net.encode(params, x))
+    def policy(obs, key=None):
+        mean = act(net, params, stats, obs, obs_clip)
         action = mean if key is None else distribution.sample(key, mean, log_std)
         return jnp.clip(action, -1.0, 1.0)
 
-    return act
+    return policy

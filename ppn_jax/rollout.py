@@ -9,7 +9,7 @@ import jax.numpy as jnp
 from brax.envs.base import Env
 
 from ppn_jax import distribution, envs, normalize
-from ppn_jax.networks import Network
+from ppn_jax.networks import Network, act
 
 
 class Trajectory(NamedTuple):
@@ -28,10 +28,10 @@ class RolloutCarry(NamedTuple):
     key: jax.Array
 
 
-def policy_action(net: Network, params, obs_stats, obs, log_std, key, obs_clip, normalize_obs: bool):
-    """Sample unclipped actions [E, A] for raw obs [E, O]; returns (action, log-prob [E])."""
-    x = normalize.normalize(obs_stats, obs, obs_clip) if normalize_obs else obs
-    mean = net.policy_mean(params["net"], net.encode(params["net"], x))
+def policy_action(net: Network, params, obs_stats, obs, log_std, key, obs_clip):
+    """Sample unclipped actions [E, A] for raw obs [E, O] (obs_stats None: not normalised); returns (action,
+    log-prob [E])."""
+    mean = act(net, params["net"], obs_stats, obs, obs_clip)
     action = distribution.sample(key, mean, log_std)
     return action, distribution.log_prob(action, mean, log_std)
 
@@ -40,7 +40,7 @@ def collect(
     env: Env,
     net: Network,
     params,
-    obs_stats: normalize.RunningStats,
+    obs_stats: normalize.RunningStats | None,
     log_std: jax.Array,
     carry: RolloutCarry,
     *,
@@ -48,11 +48,11 @@ def collect(
     episode_length: int,
     gamma: jax.Array,
     obs_clip: jax.Array,
-    normalize_obs: bool,
     reset_states: str,
 ) -> tuple[RolloutCarry, Trajectory]:
     """Run the behaviour policy for unroll_length steps in every env; actions are clipped to [-1, 1] for the env.
 
+    obs_stats: the frozen observation statistics, or None where observations are not normalised.
     reset_states: 'every_step' makes fresh states for the envs that end at every step, 'per_segment' once here.
     """
     num_envs = carry.discounted_return.shape[0]
@@ -65,7 +65,7 @@ def collect(
     def one_step(carry: RolloutCarry, _):
         key, act_key, reset_key = jax.random.split(carry.key, 3)
         obs = carry.env_state.obs
-        action, logp = policy_action(net, params, obs_stats, obs, log_std, act_key, obs_clip, normalize_obs)
+        action, logp = policy_action(net, params, obs_stats, obs, log_std, act_key, obs_clip)
         fresh = envs.fresh_states(env, reset_key, num_envs) if segment_fresh is None else segment_fresh
         env_state, result = envs.step(env, carry.env_state, jnp.clip(action, -1.0, 1.0), fresh, episode_length)
         discounted = carry.discounted_return * gamma + result.reward

@@ -17,7 +17,8 @@ import jax.numpy as jnp
 import numpy as np
 
 from ppn_jax import checkpoint, parallel, rundir, runlog
-from ppn_jax.config import Config, ConfigError, hyperparams, save_yaml
+from ppn_jax.config import Config, ConfigError, save_yaml
+from ppn_jax.program import hyperparams
 from ppn_jax.trainer import Trainer, make_train
 
 
@@ -184,7 +185,7 @@ def train_runs(configs: list[Config], resume_dirs: list[str | None] | None = Non
     """Train several runs side by side in one compiled program, as `train_run` trains one.
 
     Their agents (each run's seeds) lie on one vmapped axis, each agent with its run's hyperparameters and variant
-    (algorithm, depths, clipping); the update is sized for the deepest run (`config.program_shape`). Each run keeps
+    (algorithm, depths, clipping); the update is sized for the deepest run (`program.program_shape`). Each run keeps
     its own directory, metrics, checkpoints and summary, as if it had trained alone. The runs may differ only in
     traced, variant and host fields, and resumed runs must have saved the same iteration. Returns their summaries.
 

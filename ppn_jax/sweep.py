@@ -1,5 +1,5 @@
 """Sweeps: a list of runs (task, algorithm, depth, clipping, seeds ...), each with its seeds vmapped in one program,
-resumable, so that a sweep can span many time-limited machine sessions.
+resumable, so that a sweep can stop at a deadline and go on later, here or on another machine.
 
 `python -m ppn_jax.sweep SPEC.yaml [--minutes M] [--only NAME ...]`. A spec:
 
@@ -42,7 +42,8 @@ from typing import Any
 import yaml
 
 from ppn_jax import checkpoint, rundir, runlog
-from ppn_jax.config import PPN_DEFAULT_ALPHA_R, Config, ConfigError, from_dict, program_key, validate
+from ppn_jax.config import PPN_DEFAULT_ALPHA_R, Config, ConfigError, from_dict, validate
+from ppn_jax.program import program_key
 
 SPEC_KEYS = ("name", "results", "runs_dir", "share_programs", "ablation", "common", "tasks", "variants", "runs")
 ABLATION_KEYS = ("modes", "episodes")
@@ -227,8 +228,8 @@ def has_final_checkpoint(config: Config) -> bool:
 
 def finished_summary(config: Config) -> dict[str, Any] | None:
     """The summary.json of a run that finished training to the config's length, or None (unfinished, or finished
-    to a shorter length that the config now extends). Its final returns are read again from the run's log: an older
-    version may have written them over another window."""
+    to a shorter length that the config now extends). Its final returns are read again from the run's log, the one
+    place they are computed (`runlog.return_summary`)."""
     path = os.path.join(run_path(config), "summary.json")
     if not os.path.exists(path) or not has_final_checkpoint(config):
         return None
@@ -258,7 +259,7 @@ def add_missing_ablation(spec: dict[str, Any], config: Config) -> bool:
 
 def program_groups(configs: list[Config], share_programs: bool = True) -> list[list[Config]]:
     """Runs in order of first appearance, gathered into groups that train in one compiled program: same static
-    fields (`config.program_key`) and the same saved iteration (fresh runs count as 0)."""
+    fields (`program.program_key`) and the same saved iteration (fresh runs count as 0)."""
     if not share_programs:
         return [[c] for c in configs]
     groups: dict[tuple, list[Config]] = {}

@@ -16,8 +16,9 @@ import optax
 from flax import struct
 
 from ppn_jax import distribution, envs, losses, normalize, rollout, targets
-from ppn_jax.config import Config, HyperParams, check_shareable, hyperparams, program_shape, validate
-from ppn_jax.networks import Network, make_network
+from ppn_jax.config import Config, validate
+from ppn_jax.networks import Network, make_network, observe
+from ppn_jax.program import HyperParams, check_shareable, hyperparams, program_shape
 
 
 @struct.dataclass
@@ -78,6 +79,16 @@ def explained_variance(prediction: jax.Array, target: jax.Array) -> jax.Array:
     return 1.0 - jnp.var(target - prediction) / jnp.maximum(jnp.var(target), 1e-8)
 
 
+def make_optimizer(max_grad_norm, learning_rate) -> optax.GradientTransformation:
+    """Baselines' optimiser as an optax chain: global-norm clip, Adam (epsilon 1e-5), learning rate. Both numbers may
+    be traced (each agent's own, the rate annealed per iteration); the state's structure does not depend on them."""
+    return optax.chain(
+        optax.clip_by_global_norm(max_grad_norm),
+        optax.scale_by_adam(eps=1e-5),
+        optax.scale_by_learning_rate(learning_rate),
+    )
+
+
 def make_train(config: Config, shared_with: tuple[Config, ...] = ()) -> Trainer:
     """The pure training functions of `config`. `shared_with`: other runs whose agents this program also trains
     (their own `hyperparams` passed to `init`); they may differ from `config` only in traced, variant and host
@@ -90,7 +101,7 @@ def make_train(config: Config, shared_with: tuple[Config, ...] = ()) -> Trainer:
     env = envs.make_env(config.task)
     obs_size, action_size = envs.observation_size(env), env.action_size
     net = make_network(config.network, action_size, config.hidden_size, config.project_states)
-    optimizer = optax.scale_by_adam(eps=1e-5)
+    optimizer = make_optimizer(config.max_grad_norm, config.learning_rate)  # its state's structure, for init
     num_states, use_reward = shape.num_states, shape.use_reward
     settings = losses.LossSettings(num_states, use_reward, config.regression_loss, config.unroll_depth)
     T, E, M = config.unroll_length, config.num_envs, config.num_minibatches
@@ -113,14 +124,15 @@ def make_train(config: Config, shared_with: tuple[Config, ...] = ()) -> Trainer:
             hparams=hp,
         )
 
-    def observe(stats, obs, hp):
-        return normalize.normalize(stats, obs, hp.obs_clip) if config.normalize_observations else obs
+    def frozen_stats(state: TrainState):
+        """The observation statistics the network sees (None: observations are not normalised)."""
+        return state.obs_stats if config.normalize_observations else None
 
     def build_batch(state: TrainState, traj: rollout.Trajectory, log_std) -> tuple[losses.LossInputs, Any]:
         """Targets, windows and clip references of every sample, in sample-major layout [N = T * E, S]."""
         hp, p = state.hparams, state.params["net"]
-        obs = observe(state.obs_stats, traj.obs, hp)
-        next_obs = observe(state.obs_stats, traj.step.next_obs, hp)
+        obs = observe(frozen_stats(state), traj.obs, hp.obs_clip)
+        next_obs = observe(frozen_stats(state), traj.step.next_obs, hp.obs_clip)
         rewards = traj.step.reward
         if config.normalize_rewards:
             rewards = normalize.scale(state.return_stats, rewards, hp.reward_clip)
@@ -169,6 +181,7 @@ def make_train(config: Config, shared_with: tuple[Config, ...] = ()) -> Trainer:
     def update(state: TrainState, batch: losses.LossInputs, scheduled_log_std, learning_rate, key):
         """K epochs of shuffled minibatches; returns new params, optimiser state and mean metrics."""
         hp = state.hparams
+        agent_optimizer = make_optimizer(hp.max_grad_norm, learning_rate)  # this agent's traced clip and rate
         loss_params = losses.LossParams.from_hyperparams(hp)
         if not shape.real_state_full:  # no agent of the program chooses: the plain mean, without a select
             loss_params = loss_params._replace(real_state_full=False)
@@ -179,11 +192,8 @@ def make_train(config: Config, shared_with: tuple[Config, ...] = ()) -> Trainer:
         def minibatch_step(carry, minibatch):
             params, opt_state = carry
             grads, metrics = grad_fn(params, minibatch, scheduled_log_std, net, settings, loss_params)
-            grad_norm = optax.global_norm(grads)
-            grads = jax.tree.map(lambda g: g * jnp.minimum(1.0, hp.max_grad_norm / (grad_norm + 1e-6)), grads)
-            updates, opt_state = optimizer.update(grads, opt_state)
-            params = jax.tree.map(lambda p, u: p - learning_rate * u, params, updates)
-            return (params, opt_state), (metrics, grad_norm)
+            updates, opt_state = agent_optimizer.update(grads, opt_state, params)
+            return (optax.apply_updates(params, updates), opt_state), (metrics, optax.global_norm(grads))
 
         def epoch(carry, epoch_key):
             order = jax.random.permutation(epoch_key, T * E)
@@ -202,9 +212,9 @@ def make_train(config: Config, shared_with: tuple[Config, ...] = ()) -> Trainer:
         scheduled, acting = current_log_std(config, state)
         log_std = jnp.broadcast_to(acting, (action_size,))
         carry, traj = rollout.collect(
-            env, net, state.params, state.obs_stats, log_std, state.rollout,
+            env, net, state.params, frozen_stats(state), log_std, state.rollout,
             unroll_length=T, episode_length=config.episode_length, gamma=hp.gamma, obs_clip=hp.obs_clip,
-            normalize_obs=config.normalize_observations, reset_states=config.reset_states,
+            reset_states=config.reset_states,
         )
         batch, explained_var = build_batch(state, traj, log_std)
         progress = state.iteration / config.num_iterations

@@ -1,9 +1,11 @@
-"""The benchmark scripts still run (tiny sizes on the toy task); their numbers are not checked here."""
+"""The benchmark scripts still run (tiny sizes on the toy task), and the benchmarks page is theirs."""
 
 import json
 import os
 import subprocess
 import sys
+
+import yaml
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 
@@ -34,3 +36,17 @@ def test_learning_runs_prints_a_table(tmp_path):
     )
     assert result.returncode == 0, result.stdout + result.stderr[-3000:]
     assert "toy_balance_ppn_d2" in result.stdout and "FAILED" not in result.stdout
+
+
+def test_the_benchmarks_page_is_computed_from_the_committed_results():
+    sys.path.insert(0, os.path.join(ROOT, "bench"))
+    import report
+
+    with open(os.path.join(ROOT, "bench", "results", "h100-ant-throughput.json")) as f:
+        result = json.load(f)
+    with open(os.path.join(ROOT, "bench", "report.yaml")) as f:
+        page = report.render(os.path.join(ROOT, "bench", "results"), yaml.safe_load(f))
+    ratio = result["ppo2_sps"] / result["brax_ppo_sps"]
+    assert f"| ppo2 | {result['ppo2_sps']:,.0f} | " in page and f" | {ratio:.2f} | " in page
+    with open(os.path.join(ROOT, "docs", "benchmarks.md")) as f:
+        assert f.read() == page  # the committed page is what the script writes

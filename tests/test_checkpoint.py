@@ -9,9 +9,7 @@ import shutil
 import signal
 import subprocess
 import sys
-import threading
 import time
-import types
 
 import jax
 import numpy as np
@@ -293,38 +291,9 @@ def test_sigterm_during_set_up_stops_before_training_with_a_resumable_checkpoint
     assert checkpoint.saved_iterations(run) == [36, 40]
 
 
-def test_only_the_leftovers_of_a_failed_restore_count_as_abandoned_reads():
-    """Orbax's dropped read coroutines and TensorStore threads posting onto orbax's closed event loop are hidden;
-    the same error from the main thread, or any other coroutine's, is still shown."""
-    def dropped(name):
-        async def read():
-            pass
-        read.__qualname__ = name
-        return read
-
-    def unraisable(obj, error):
-        return types.SimpleNamespace(object=obj, exc_value=error, exc_type=type(error))
-
-    closed = RuntimeError("Event loop is closed")
-    seen = {}
-    worker = threading.Thread(target=lambda: seen.update(
-        closed=checkpoint.is_abandoned_read(unraisable(None, closed)),
-        other=checkpoint.is_abandoned_read(unraisable(None, RuntimeError("something else")))))
-    worker.start()
-    worker.join()
-    assert seen == {"closed": True, "other": False}
-    assert not checkpoint.is_abandoned_read(unraisable(None, closed))  # in the main thread
-    assert checkpoint.is_abandoned_read(unraisable(dropped("_read_array_index_and_device_put"), ValueError()))
-    assert not checkpoint.is_abandoned_read(unraisable(dropped("somebody_elses_coroutine"), ValueError()))
-
-
 ABANDONED_READS = """
 import gc, sys
 from ppn_jax import checkpoint
-try:
-    checkpoint.read_meta(sys.argv[1], 0)  # a failed restore leaves its hook in place
-except checkpoint.CheckpointError:
-    pass
 
 class Suspend:
     def __await__(self):
@@ -337,26 +306,31 @@ def dropped(name):
         finally:
             raise RuntimeError(name)
 
-    read.__qualname__ = name
     coroutine = read()
     coroutine.send(None)
     del coroutine
     gc.collect()
 
-dropped("_read_array_index_and_device_put")
+dropped("before_any_failure")  # shown: nothing failed yet
+try:
+    checkpoint.read_meta(sys.argv[1], 0)  # a failed restore leaves its hook in place
+except checkpoint.CheckpointError:
+    pass
+dropped("_read_array_index_and_device_put")  # orbax's own, abandoned by the failed read
 dropped("somebody_elses_coroutine")
 """
 
 
 def test_errors_of_orbax_reads_abandoned_by_a_failed_restore_are_not_printed(tmp_path):
-    """Python reports an exception raised while a dropped coroutine closes; after a failed restore orbax's leftover
-    array reads are hidden (the CheckpointError already said it), any other coroutine's are still shown."""
+    """Python reports an exception raised while a dropped coroutine closes. Once a restore has failed (the
+    CheckpointError said so), every such leftover is hidden, orbax's by whatever name; before, they are shown."""
     run = tmp_path / "run"
     (run / checkpoint.CHECKPOINT_DIR / "0").mkdir(parents=True)  # looks like a checkpoint, holds nothing
     result = subprocess.run([sys.executable, "-c", ABANDONED_READS, str(run)], capture_output=True, text=True,
                             cwd=ROOT, timeout=120)
     assert result.returncode == 0, result.stderr[-2000:]
-    assert "somebody_elses_coroutine" in result.stderr and "_read_array_index_and_device_put" not in result.stderr
+    assert "before_any_failure" in result.stderr
+    assert "_read_array_index_and_device_put" not in result.stderr and "somebody_elses_coroutine" not in result.stderr
 
 
 AFTER_A_FAILED_READ = """

@@ -8,6 +8,7 @@ import sys
 import pytest
 
 from ppn_jax import config as cfg
+from ppn_jax import program
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 
@@ -75,24 +76,24 @@ def test_every_shipped_config_loads_and_validates():
 
 def test_traced_fields_and_the_variants_readings_are_exactly_the_hyperparameters():
     traced = {name for name in cfg.FIELDS if cfg.field_kind(name) == "traced"}
-    assert traced | set(cfg.VARIANT_HYPERPARAMS) == set(cfg.HyperParams._fields)
-    hp = cfg.hyperparams(cfg.Config(depth=3, d_v=1, clipping="ungrounded"))
+    assert traced | set(program.VARIANT_HYPERPARAMS) == set(program.HyperParams._fields)
+    hp = program.hyperparams(cfg.Config(depth=3, d_v=1, clipping="ungrounded"))
     assert (int(hp.d_pi), int(hp.d_v), int(hp.d_r), bool(hp.clip_heads), bool(hp.ungrounded)) == (3, 1, 3, True, True)
 
 
 def test_runs_differing_only_in_variant_and_traced_fields_share_a_program():
     ppo2, ppn = cfg.Config(algo="ppo2"), cfg.Config(depth=5, clipping="ungrounded", learning_rate=1e-3, seeds=3)
-    cfg.check_shareable([ppo2, ppn])
-    assert cfg.program_shape([ppo2]) == cfg.ProgramShape(num_states=1, use_reward=False, ungrounded=False,
+    program.check_shareable([ppo2, ppn])
+    assert program.program_shape([ppo2]) == program.ProgramShape(num_states=1, use_reward=False, ungrounded=False,
                                                          real_state_full=False, stop_encoder_gradients=False)
-    assert cfg.program_shape([ppo2, ppn]) == cfg.ProgramShape(num_states=6, use_reward=True, ungrounded=True,
+    assert program.program_shape([ppo2, ppn]) == program.ProgramShape(num_states=6, use_reward=True, ungrounded=True,
                                                               real_state_full=False, stop_encoder_gradients=False)
     ablations = [ppn.replace(depth_weighting="real_state_full"), ppn.replace(encoder_model_gradients=False)]
-    cfg.check_shareable([ppo2, *ablations])
-    shape = cfg.program_shape([ppo2, *ablations])
+    program.check_shareable([ppo2, *ablations])
+    shape = program.program_shape([ppo2, *ablations])
     assert shape.real_state_full and shape.stop_encoder_gradients
     with pytest.raises(cfg.ConfigError, match="num_envs=32 differs from 64"):
-        cfg.check_shareable([ppo2, ppn.replace(num_envs=32)])
+        program.check_shareable([ppo2, ppn.replace(num_envs=32)])
 
 
 def test_algorithm_defaults():

@@ -51,7 +51,7 @@ def test_per_segment_resets_restart_ended_envs_from_the_segments_fresh_states():
     pool = envs.fresh_states(trainer.env, jax.random.split(state.rollout.key)[0], 8)
     _, traj = rollout.collect(
         trainer.env, trainer.network, state.params, state.obs_stats, jnp.zeros(2), state.rollout, unroll_length=16,
-        episode_length=3, gamma=0.99, obs_clip=10.0, normalize_obs=True, reset_states="per_segment")
+        episode_length=3, gamma=0.99, obs_clip=10.0, reset_states="per_segment")
     # every episode is cut after 3 steps, so each env restarts at steps 3, 6, ... from its own entry of the pool
     restarts = traj.obs[3::3]
     np.testing.assert_allclose(restarts, np.broadcast_to(pool.obs, restarts.shape), rtol=1e-6)

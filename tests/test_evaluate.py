@@ -20,7 +20,8 @@ def setup():
 
 def test_repeat_plans_one_sampled_action_d_times():
     net, params, obs = setup()
-    plan = make_planner("repeat", net, D, deterministic=False)(params, obs, jnp.zeros(ACT), jax.random.PRNGKey(1))
+    plan = make_planner("repeat", net, D, deterministic=False)(params, None, obs, 10.0, jnp.zeros(ACT),
+                                                              jax.random.PRNGKey(1))
     assert plan.shape == (5, D, ACT)
     np.testing.assert_array_equal(plan, jnp.repeat(plan[:, :1], D, axis=1))
     mean = net.policy_mean(params, net.encode(params, obs))
@@ -37,7 +38,7 @@ def test_trajectory_calls_the_core_module_d_times_along_its_own_samples():
 
     counted = net._replace(transition=counting_transition)
     key = jax.random.PRNGKey(2)
-    plan = make_planner("trajectory", counted, D, deterministic=False)(params, obs, jnp.zeros(ACT), key)
+    plan = make_planner("trajectory", counted, D, deterministic=False)(params, None, obs, 10.0, jnp.zeros(ACT), key)
     assert len(calls) == D and plan.shape == (5, D, ACT)
     # the same plan by hand: sample from the predicted policy, step the core module with that sample
     state = net.encode(params, obs)
@@ -51,14 +52,15 @@ def test_trajectory_calls_the_core_module_d_times_along_its_own_samples():
 
 def test_mpc_deterministic_plan_is_the_policy_mean():
     net, params, obs = setup()
-    plan = make_planner("mpc", net, 1, deterministic=True)(params, obs, jnp.zeros(ACT), jax.random.PRNGKey(3))
+    plan = make_planner("mpc", net, 1, deterministic=True)(params, None, obs, 10.0, jnp.zeros(ACT),
+                                                          jax.random.PRNGKey(3))
     np.testing.assert_allclose(plan[:, 0], net.policy_mean(params, net.encode(params, obs)), rtol=1e-6)
 
 
 def test_at_depth_one_the_three_modes_take_the_same_actions():
     net, params, obs = setup()
     key = jax.random.PRNGKey(5)
-    plans = [make_planner(mode, net, 1, deterministic=False)(params, obs, jnp.zeros(ACT), key)
+    plans = [make_planner(mode, net, 1, deterministic=False)(params, None, obs, 10.0, jnp.zeros(ACT), key)
              for mode in ("mpc", "trajectory", "repeat")]
     for plan in plans[1:]:
         np.testing.assert_allclose(plan, plans[0], rtol=1e-6)

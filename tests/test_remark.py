@@ -92,8 +92,8 @@ def ppo2_update(net, state, traj, config, value_loss):
         order = np.asarray(jax.random.permutation(epoch_key, T * E))
         for j in range(config.num_minibatches):
             g = grad(params, order[j * size:(j + 1) * size])
-            norm = jnp.sqrt(sum(jnp.sum(x * x) for x in jax.tree.leaves(g)))
-            g = jax.tree.map(lambda x: x * jnp.minimum(1.0, config.max_grad_norm / (norm + 1e-6)), g)  # noqa: B023
+            norm = jnp.sqrt(sum(jnp.sum(x * x) for x in jax.tree.leaves(g)))  # tf.clip_by_global_norm's rule
+            g = jax.tree.map(lambda x: x * config.max_grad_norm / jnp.maximum(norm, config.max_grad_norm), g)  # noqa: B023
             step += 1
             m = jax.tree.map(lambda m_, g_: b1 * m_ + (1 - b1) * g_, m, g)
             v2 = jax.tree.map(lambda v_, g_: b2 * v_ + (1 - b2) * g_ * g_, v2, g)
@@ -110,7 +110,7 @@ def collect_segment(trainer, state, config):
     return rollout.collect(
         trainer.env, trainer.network, state.params, state.obs_stats, log_std, state.rollout,
         unroll_length=config.unroll_length, episode_length=config.episode_length, gamma=config.gamma,
-        obs_clip=config.obs_clip, normalize_obs=True, reset_states=config.reset_states,
+        obs_clip=config.obs_clip, reset_states=config.reset_states,
     )
 
 

@@ -11,7 +11,7 @@ import pytest
 import yaml
 from scipy import stats
 
-from ppn_jax import analysis, checkpoint, runlog, sweep
+from ppn_jax import analysis, checkpoint, report, runlog, sweep
 
 
 def write_spec(tmp_path):
@@ -55,7 +55,7 @@ def test_sweep_stops_in_time_resumes_and_skips_finished_runs(tmp_path, capsys):
     with open(sweep.result_path(spec, configs[1])) as f:
         ablation = json.load(f)["ablation"]
     assert set(ablation) == {"mpc", "trajectory", "repeat"} and set(ablation["repeat"]) == {"0", "1"}
-    tables = analysis.tables_markdown(analysis.load_results(spec["results"]))
+    tables = "\n".join(analysis.ablation_table(analysis.load_results(spec["results"])))
     assert "Transition ablation" in tables and "| toy_balance | PPN d=2 |" in tables
 
     assert sweep.run_sweep(spec, configs) == {"toy_balance_ppo2": "skipped", "toy_balance_ppn_d2": "skipped"}
@@ -80,7 +80,7 @@ def test_sweep_stops_in_time_resumes_and_skips_finished_runs(tmp_path, capsys):
     assert not os.path.exists(path)  # past the deadline: the ablation is left to the next sweep
     assert sweep.main([spec_path, "--defer_ablation"]) == 0  # or deferred
     assert not os.path.exists(path) and capsys.readouterr().out.split()[-1] == "stopped"
-    # The final returns come from the log, not from the summary (which an older version may have written).
+    # The final returns come from the log, not from the summary (a summary written elsewhere may disagree).
     summary_path = os.path.join(run_dirs[1], "summary.json")
     runlog.write_json(summary_path, {**whole["summary"], "final_return_by_seed": {"0": -1.0, "1": -1.0},
                                      "mean_return": -1.0})
@@ -157,7 +157,7 @@ def test_analysis_means_stds_cdf_and_plots(tmp_path):
     synthetic(results, "baseline", "ant", "ppo2", None, [800.0, 1200.0, 1000.0])
     synthetic(results, "baseline", "walker2d", "ppo2", None, [3000.0, 2500.0])
     synthetic(results, "depth", "walker2d", "ppn", 5, [100.0, 300.0])
-    written = analysis.analyse(str(results), str(tmp_path / "docs"))
+    written = report.analyse(str(results), str(tmp_path / "docs"))
 
     with open(written["summary"]) as f:
         rows = list(csv.DictReader(f))
@@ -170,11 +170,16 @@ def test_analysis_means_stds_cdf_and_plots(tmp_path):
     got = analysis.normal_cdf(ant_ppn, analysis.CDF_POINTS["ant"])
     mean, std = stats.norm.fit(ant_ppn)  # maximum likelihood, the same fit
     np.testing.assert_allclose(got, stats.norm.cdf([2, 20, 200, 2000], mean, std), rtol=1e-9)
-    with open(written["tables"]) as f:
+    with open(written["report"]) as f:
         tables = f.read()
-    assert "## baseline" in tables and "## depth" in tables
+    assert "## baseline" in tables and "## depth" in tables and "## Beside the paper" in tables
     assert f"| PPN d=2 | {got[0]:.3f} | {got[1]:.3f} | {got[2]:.3f} | {got[3]:.3f} |" in tables
     assert f"{np.mean(ant_ppn):.1f} +- {np.std(ant_ppn):.1f}" in tables
+    # Every p-value is Welch's test of the seeds' final returns, here beside the paper's number and per experiment.
+    p = stats.ttest_ind(ant_ppn, [800.0, 1200.0, 1000.0], equal_var=False).pvalue
+    ant_cell = f"{np.mean(ant_ppn):.1f} +- {np.std(ant_ppn):.1f}"
+    assert f"| ant | 1602 | 1000.0 +- 163.3 |  | **{ant_cell}** |  | {p:.3f} |" in tables
+    assert f"| ant | PPN d=2 | {ant_cell} [4] | {p:.3f} |" in tables
 
     for experiment in ("baseline", "depth"):
         with open(written[experiment], "rb") as f:
@@ -208,3 +213,12 @@ def test_final_returns_take_the_last_iterations_or_the_last_that_reported():
     # Rows without episodes only move the window by their iteration numbers.
     reported = [r for r in rows if r["episode_return"] is not None or r["iteration"] == 40]
     assert runlog.final_returns(reported) == runlog.final_returns(rows)
+
+
+def test_the_committed_report_is_what_the_report_command_writes(tmp_path):
+    """docs/results.md holds no number typed by hand: written again from the committed results, it is unchanged."""
+    root = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+    results = analysis.load_results(os.path.join(root, "results"))
+    path = report.write_report(results, os.path.join(root, "results"), str(tmp_path / "results.md"))
+    with open(path) as new, open(os.path.join(root, "docs", "results.md")) as committed:
+        assert new.read() == committed.read()

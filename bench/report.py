@@ -1,0 +1,114 @@
+"""docs/benchmarks.md from bench/results/*.json (written by bench/throughput.py) and the words of bench/report.yaml.
+
+Every figure is read from a result file or computed from one: env steps per second, their ratios against the raw
+simulator, our PPO2 and brax's PPO of the same run, and where a step's time goes (microseconds per env step of each
+variant, and the differences that isolate the updates, the rollout and each depth of PPN).
+Usage: python bench/report.py [--results bench/results] [--out docs/benchmarks.md]
+"""
+
+from __future__ import annotations
+
+import argparse
+import glob
+import json
+import os
+
+import yaml
+
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+
+
+def variants(result: dict) -> list[tuple[str, str, float | None]]:
+    """(label, compile key, env steps/s) of every variant the run measured, in the table's order."""
+    rows = [("raw simulator", "raw_env", result.get("raw_env_sps")), ("ppo2", "ppo2", result.get("ppo2_sps")),
+            ("ppo2, 1 epoch", "ppo2_1_epoch", result.get("ppo2_1_epoch_sps")),
+            ("ppo2, per-segment reset states", "ppo2_segment_resets", result.get("ppo2_segment_resets_sps"))]
+    looped = result.get("ppn_unroll_depth") is False
+    for depth, sps in sorted((result.get("ppn_sps") or {}).items(), key=lambda kv: int(kv[0])):
+        rows.append((f"ppn d={depth}" + (", depth rollout as a loop" if looped else ""), f"ppn_d{depth}", sps))
+    for depth, sps in sorted((result.get("ppn_unrolled_sps") or {}).items(), key=lambda kv: int(kv[0])):
+        rows.append((f"ppn d={depth}, unrolled", f"ppn_d{depth}_unrolled", sps))
+    for depth, sps in sorted((result.get("ppn_scanned_sps") or {}).items(), key=lambda kv: int(kv[0])):
+        rows.append((f"ppn d={depth}, depth rollout as a loop", f"ppn_d{depth}_scanned", sps))
+    rows.append(("brax PPO (one seed)", "brax_ppo_total_run", result.get("brax_ppo_sps")))
+    return [row for row in rows if row[2] is not None]
+
+
+def _ratio(a, b) -> str:
+    return f"{a / b:.2f}" if a and b else ""
+
+
+def table(result: dict) -> list[str]:
+    raw, ppo2, brax = result.get("raw_env_sps"), result.get("ppo2_sps"), result.get("brax_ppo_sps")
+    compile_s = result.get("compile_s") or {}
+    out = ["| variant | env steps/s | / raw | / ppo2 | / brax PPO | us per env step | compile s |",
+           "| --- | ---: | ---: | ---: | ---: | ---: | ---: |"]
+    for label, key, sps in variants(result):
+        seconds = compile_s.get(key)
+        out.append(f"| {label} | {sps:,.0f} | {_ratio(sps, raw)} | {_ratio(sps, ppo2)} | {_ratio(sps, brax)} | "
+                   f"{1e6 / sps:.3f} | {'' if seconds is None else f'{seconds:.0f}'} |")
+    return out + [""]
+
+
+def time_split(result: dict) -> list[str]:
+    """Where PPO2's and PPN's time per env step goes, from the variants' differences."""
+    raw, ppo2, one_epoch = (result.get(k) for k in ("raw_env_sps", "ppo2_sps", "ppo2_1_epoch_sps"))
+    if not (raw and ppo2 and one_epoch):
+        return []
+    epochs = result["epochs"]
+    us = {name: 1e6 / sps for name, sps in (("raw", raw), ("ppo2", ppo2), ("one", one_epoch))}
+    updates = (us["ppo2"] - us["one"]) * epochs / (epochs - 1)
+    rollout = us["one"] - us["raw"] - updates / epochs
+    out = [f"- the simulator: {us['raw']:.3f} us per env step, of PPO2's {us['ppo2']:.3f};",
+           f"- {epochs} epochs of updates: {updates:.3f} us per sample ((ppo2 - ppo2, 1 epoch) x {epochs}/"
+           f"{epochs - 1});",
+           f"- the rollout's own work over the bare simulator (policy, normalisation, stores, auto-reset, GAE, "
+           f"windows): {rollout:.3f} us;"]
+    ppn = result.get("ppn_unrolled_sps") or result.get("ppn_sps") or {}
+    extra = [f"d={d}: +{1e6 / sps - us['ppo2']:.3f}" for d, sps in sorted(ppn.items(), key=lambda kv: int(kv[0]))]
+    if extra:
+        out.append(f"- PPN over PPO2, per sample: {', '.join(extra)} us.")
+    return out + [""]
+
+
+def heading(result: dict) -> str:
+    seeds = result["seeds"]
+    return (f"## {result['device_kind']}: {result['task']}, {result['setting']} setting ({result['num_envs']} envs x "
+            f"{result['unroll_length']} steps, {seeds} seed{'s' if seeds > 1 else ''}, {result['num_minibatches']} "
+            f"minibatches, {result['epochs']} epochs; jax {result['jax_version']})")
+
+
+def render(results_dir: str, words: dict) -> str:
+    out = ["# Benchmarks", "", "Written by `python bench/report.py` from `bench/results/*.json`; its words come from "
+           "`bench/report.yaml`, its numbers from the results alone.", ""]
+    out += [words.get("method", "").strip(), ""]
+    for path in sorted(glob.glob(os.path.join(results_dir, "*.json"))):
+        with open(path) as f:
+            result = json.load(f)
+        name = os.path.basename(path)
+        out += [heading(result), "", (words.get("runs") or {}).get(name, "").strip(), "", *table(result)]
+        split = time_split(result)
+        if split:
+            out += ["Where the time goes:", "", *split]
+    for key in ("levers", "many_gpus"):
+        if words.get(key):
+            out += [words[key].strip(), ""]
+    return "\n".join(line for line in out).replace("\n\n\n", "\n\n").rstrip() + "\n"
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--results", default=os.path.join(ROOT, "bench", "results"))
+    parser.add_argument("--words", default=os.path.join(ROOT, "bench", "report.yaml"))
+    parser.add_argument("--out", default=os.path.join(ROOT, "docs", "benchmarks.md"))
+    args = parser.parse_args(argv)
+    with open(args.words) as f:
+        words = yaml.safe_load(f) or {}
+    with open(args.out, "w") as f:
+        f.write(render(args.results, words))
+    print(args.out)
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,60 @@
+# The words of docs/benchmarks.md; `python bench/report.py` adds every number from bench/results/*.json.
+method: |
+  `bench/throughput.py` measures, in one process on one card, env steps per second (all agents' steps counted) of
+  the raw MJX simulator (random actions in one `lax.scan`), our PPO2 (also with one epoch, and with per-segment
+  reset states), our PPN at several depths (`--depths`; `--scanned_depths` adds the depth rollout as a loop) and
+  brax's PPO at the same sizes (one seed; its own `training/sps` of its last epoch). Every variant compiles first,
+  all of them concurrently (so each compile time is that of one among several), then runs one warm-up call and is
+  timed over 3 calls of 5 iterations. Two settings: *throughput*, 4096 envs x 32 steps, one seed; *paper*, the
+  paper's 64 envs x 32 steps with 15 seeds vmapped in one program. It writes
+  `bench/results/<card>-<task>-<setting>.json` and prints a table of ratios.
+
+  ```bash
+  python bench/throughput.py --task ant --setting throughput
+  python bench/throughput.py --task ant --setting paper
+  python bench/report.py     # this page
+  ```
+
+  brax 0.14.2 calls `jax.device_put_replicated`, which jax 0.11 removed; the script installs a stand-in for its own
+  run only. `--no_brax`, `--depths`, `--num_envs`, `--seeds`, `--iterations`, `--calls` shrink a run (the test
+  suite runs it on the toy task). The time split below each table comes from the variants' differences: one epoch
+  against ten isolates the updates, the raw simulator the rollout's own work.
+runs:
+  h100-ant-throughput.json: |
+    `python bench/throughput.py --task ant --setting throughput --depths 2 10 --scanned_depths 2 10`. The file
+    keeps the layout of a version whose default ran the depth rollout as a loop: `ppn_sps` holds the loop's figures
+    (`ppn_unroll_depth: false`) and `ppn_unrolled_sps` those of straight-line code (`unroll_depth`, now the
+    default). brax's PPO ran at the same num_envs, unroll length, minibatches, epochs, learning rate, clipping, GAE
+    and observation normalisation, one seed, with separate 128 x 128 policy and value MLPs; its auto-reset restarts
+    an ended env from that env's first state, cheaper than our fresh state.
+  h200-ant-paper.json: |
+    `python bench/throughput.py --task ant --setting paper`. brax's PPO trains one seed, so here it steps 64 envs
+    where our program steps 960: its row says what one brax PPO run of the paper's size does, not how the two
+    trainers compare at equal work.
+  h200-ant-throughput.json: |
+    `python bench/throughput.py --task ant --setting throughput`; brax's PPO was not measured in this run.
+levers: |
+  ## Levers
+
+  Each measured in one process against the variant without it:
+
+  1. *Fresh states once per segment* (`reset_states: per_segment`) instead of a fresh reset state for every env at
+     every step: an env that ends restarts from a state drawn when the segment began. Predicted to cut the
+     rollout's overhead by the reset's share; measured in the H100 table (the per-segment row against ppo2). Not
+     exact (an env ending twice in one segment restarts both episodes from one state), so it stays opt-in until a
+     1M-step learning check on two tasks backs it.
+  2. *The depth rollout as straight-line code* (`unroll_depth`, the default): on a GPU each iteration of an XLA
+     while loop ends with a copy of its condition to the host and keeps XLA from fusing across iterations; the
+     loss's depth rollout is such a loop in each of the 320 minibatch steps. Measured in the H100 table (unrolled
+     rows against the loop rows); compile time did not grow with depth.
+  3. Not built yet: gathering minibatches by index inside the loss instead of permuting the batch of windows each
+     epoch; fewer, larger kernels in the transition; selecting only the fields the next step reads when an episode
+     ends (not exact: brax's tasks read derived fields of the state before a step); XLA's command buffers over the
+     loops (`XLA_FLAGS=--xla_gpu_enable_command_buffer=+WHILE,+CONDITIONAL`), a flag to measure with and without in
+     one process pair on one card.
+many_gpus: |
+  ## Many GPUs
+
+  Not measured yet. The scaling run is `python bench/throughput.py --task ant --setting paper` with
+  `--num_devices 1`, 2 and 4 on an N-GPU host, reporting `sps_n / (n * sps_1)`; the code it needs (`parallel` in the
+  config) is tested on four CPU devices.

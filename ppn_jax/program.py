@@ -1,0 +1,105 @@
+"""Which runs share one compiled program, and what each agent of it carries as traced values.
+
+Runs that agree on every static field (`program_key`) can train side by side, vmapped on one agent axis: each
+agent carries its run's traced fields and its variant's readings (depths, clipping switches) as `HyperParams`, and
+the update is sized for the largest depth among them (`ProgramShape`).
+"""
+
+from __future__ import annotations
+
+import typing
+from typing import Any
+
+from ppn_jax.config import FIELDS, Config, ConfigError, field_kind
+
+
+class HyperParams(typing.NamedTuple):
+    """The traced fields as float32 scalars, and the variant fields as the loss reads them: carried in the training
+    state, so a vmapped run may vary them per agent without recompiling."""
+
+    learning_rate: Any
+    max_grad_norm: Any
+    gamma: Any
+    gae_lambda: Any
+    clip_eps: Any
+    value_clip_eps: Any
+    reward_clip_eps: Any
+    alpha_v: Any
+    alpha_r: Any
+    alpha_h: Any
+    sigma_start: Any
+    sigma_end: Any
+    init_log_std: Any
+    obs_clip: Any
+    reward_clip: Any
+    d_pi: Any  # int32: policy terms at depths i < d_pi
+    d_v: Any  # int32: value terms at depths i <= d_v
+    d_r: Any  # int32: reward terms at depths i < d_r
+    clip_heads: Any  # bool: value and reward heads clipped (not the 'none' scheme)
+    ungrounded: Any  # bool: clip around the old parameters' depth rollout
+    real_state_full: Any  # bool: depth_weighting 'real_state_full'
+    encoder_model_gradients: Any  # bool: depth >= 1 terms train the encoder
+    standardize_reward_target: Any  # bool: reward_target 'standardized'
+
+
+VARIANT_HYPERPARAMS = ("d_pi", "d_v", "d_r", "clip_heads", "ungrounded", "real_state_full", "encoder_model_gradients",
+                       "standardize_reward_target")
+
+
+def hyperparams(config: Config) -> HyperParams:
+    """The config's traced fields and variant readings as float32, int32 and bool scalars."""
+    import jax.numpy as jnp  # here, so that importing this module (and the command's checks) needs no JAX
+
+    values = {name: getattr(config, name) for name in HyperParams._fields if name not in VARIANT_HYPERPARAMS}
+    values["value_clip_eps"] = config.clip_eps if config.value_clip_eps is None else config.value_clip_eps
+    values["reward_clip_eps"] = config.clip_eps if config.reward_clip_eps is None else config.reward_clip_eps
+    values["alpha_r"] = config.reward_coef
+    values = {name: jnp.asarray(value, jnp.float32) for name, value in values.items()}
+    d_pi, d_v, d_r = config.depths
+    values.update(d_pi=jnp.int32(d_pi), d_v=jnp.int32(d_v), d_r=jnp.int32(d_r),
+                  clip_heads=jnp.bool_(config.clipping != "none"),
+                  ungrounded=jnp.bool_(config.clipping == "ungrounded"),
+                  real_state_full=jnp.bool_(config.depth_weighting == "real_state_full"),
+                  encoder_model_gradients=jnp.bool_(config.encoder_model_gradients),
+                  standardize_reward_target=jnp.bool_(config.reward_target == "standardized"))
+    return HyperParams(**values)
+
+
+class ProgramShape(typing.NamedTuple):
+    """The compile-time sizes of the update, shared by every agent of one program."""
+
+    num_states: int  # abstract states s^0..s^{S-1} rolled out: the largest num_states of the agents
+    use_reward: bool  # some agent trains the reward head (d_r > 0)
+    ungrounded: bool  # some agent needs the ungrounded references
+    real_state_full: bool  # some agent weighs the real state's terms in full
+    stop_encoder_gradients: bool  # some agent keeps depth >= 1 terms from training the encoder
+
+
+def program_shape(configs: typing.Sequence[Config]) -> ProgramShape:
+    return ProgramShape(
+        num_states=max(c.num_states for c in configs),
+        use_reward=any(c.depths[2] > 0 for c in configs),
+        ungrounded=any(c.clipping == "ungrounded" for c in configs),
+        real_state_full=any(c.depth_weighting == "real_state_full" for c in configs),
+        stop_encoder_gradients=any(not c.encoder_model_gradients for c in configs),
+    )
+
+
+# Host fields that the shared chunk loop of one program reads, so its runs must agree on them.
+SHARED_HOST_FIELDS = ("checkpoint_every",)
+
+
+def program_key(config: Config) -> tuple:
+    """Runs with equal keys can train in one compiled program: they agree on every static field."""
+    return tuple((name, getattr(config, name)) for name in FIELDS
+                 if field_kind(name) == "static" or name in SHARED_HOST_FIELDS)
+
+
+def check_shareable(configs: typing.Sequence[Config]) -> None:
+    """ConfigError naming the first field that keeps these runs from sharing one program."""
+    first = program_key(configs[0])
+    for config in configs[1:]:
+        for (name, want), (_, value) in zip(first, program_key(config), strict=True):
+            if value != want:
+                raise ConfigError(f"{name}={value!r} differs from {want!r}: runs in one program may differ only "
+                                  "in traced, variant and host fields.")

@@ -1,0 +1,167 @@
+"""docs/results.md, written from the committed results: the paper beside ours, then one section per experiment.
+
+Every number in it is computed here or in `analysis` from `results/<experiment>/<run>.json`; `results/report.yaml`
+holds only words and provenance: the introduction, and per experiment its title, question, the commands that
+reproduce it, the machines it ran on and what its numbers show. An experiment without an entry still gets its
+tables under its folder's name.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+from typing import Any
+
+import yaml
+
+from ppn_jax import analysis
+
+# The paper's returns at 1M steps (its grounded and ungrounded clipping table; OpenAI Gym's MuJoCo -v2 tasks).
+PAPER = {
+    "hopper": (2172.28, 1356.14), "walker2d": (2937.20, 1717.23), "swimmer": (83.22, 85.27),
+    "halfcheetah": (3509.34, 3485.59), "inverted_pendulum": (996.44, 998.47),
+    "inverted_double_pendulum": (4336.93, 4071.19), "humanoid": (574.15, 676.31), "ant": (1602.15, 1566.06),
+}
+REPORT_NOTES = "report.yaml"
+
+
+def load_notes(results_dir: str) -> dict[str, Any]:
+    path = os.path.join(results_dir, REPORT_NOTES)
+    if not os.path.exists(path):
+        return {}
+    with open(path) as f:
+        return yaml.safe_load(f) or {}
+
+
+def _p(value: float | None) -> str:
+    return "" if value is None else f"{value:.3f}"
+
+
+def paper_table(results: list[dict[str, Any]]) -> list[str]:
+    """Per task: the paper's PPN, and the baseline experiment's PPO2, PPN d=1 and d=2 with Welch's p of each PPN
+    depth against PPO2 (bold: the best of our three)."""
+    baseline = [r for r in results if r["experiment"] == "baseline" and not r.get("options")]
+    if not baseline:
+        return []
+    out = ["| task | paper: PPN | ours: PPO2 | ours: PPN d=1 | ours: PPN d=2 | p, d=1 vs PPO2 | p, d=2 vs PPO2 |",
+           "| --- | ---: | ---: | ---: | ---: | ---: | ---: |"]
+    for task in PAPER:
+        runs = {analysis.variant(r): r for r in baseline if r["task"] == task}
+        cols = [runs.get(v) for v in ("PPO2", "PPN d=1", "PPN d=2")]
+        if not any(cols):
+            continue
+        means = [analysis.stats(r["final_return_by_seed"])[0] if r else None for r in cols]
+        best = max((m for m in means if m is not None), default=None)
+        cells = []
+        for r, mean in zip(cols, means, strict=True):
+            text = "" if r is None else analysis.pm(*analysis.stats(r["final_return_by_seed"]))
+            cells.append(f"**{text}**" if mean is not None and mean == best and means.count(best) == 1 else text)
+        ps = [analysis.welch_p(list(r["final_return_by_seed"].values()),
+                               list(cols[0]["final_return_by_seed"].values())) if r and cols[0] else None
+              for r in cols[1:]]
+        out.append(f"| {task} | {PAPER[task][0]:.0f} | " + " | ".join(cells) + " | "
+                   + " | ".join(_p(p) for p in ps) + " |")
+    return out + [""]
+
+
+def returns_table(results: list[dict[str, Any]]) -> list[str]:
+    """Per run: final training return and deterministic evaluation, mean +- std over seeds."""
+    out = ["| task | variant | seeds | return (training) | return (evaluation) |", "| --- | --- | ---: | --- | --- |"]
+    for r in sorted(results, key=lambda r: (r["task"], analysis.by_variant(r))):
+        evaluation = analysis.pm(*analysis.stats(r.get("eval_return_by_seed")))
+        out.append(f"| {r['task']} | {analysis.variant(r)} | {r['seeds']} | "
+                   f"{analysis.pm(*analysis.stats(r['final_return_by_seed']))} | {evaluation} |")
+    return out + [""]
+
+
+def cdf_tables(results: list[dict[str, Any]]) -> list[str]:
+    out = []
+    for task, points in analysis.CDF_POINTS.items():
+        runs = sorted((r for r in results if r["task"] == task), key=analysis.by_variant)
+        if not runs:
+            continue
+        out += [f"{task}: a normal fitted to the seeds' final returns, P(return <= x), as in the paper.", "",
+                "| variant | " + " | ".join(f"x = {x}" for x in points) + " |", "| --- |" + " --- |" * len(points)]
+        for r in runs:
+            values = [v for v in r["final_return_by_seed"].values() if v is not None]
+            out.append(f"| {analysis.variant(r)} | "
+                       + " | ".join(f"{p:.3f}" for p in analysis.normal_cdf(values, points)) + " |")
+        out.append("")
+    return out
+
+
+def _text(block: str | None) -> list[str]:
+    return [block.strip(), ""] if block else []
+
+
+def experiment_section(name: str, results: list[dict[str, Any]], notes: dict[str, Any],
+                       all_results: list[dict[str, Any]]) -> list[str]:
+    out = [f"## {notes.get('title', name)}", ""] + _text(notes.get("question"))
+    commands = notes.get("commands") or []
+    if commands:
+        out += ["Reproduce:", "", "```bash", *commands, "python -m ppn_jax.report results --out docs", "```", ""]
+    if notes.get("machines"):
+        out += [f"Machines: {notes['machines'].strip()}", ""]
+    out += returns_table(results)
+    comparison = analysis.comparison_table(results)
+    if notes.get("controls_from"):
+        comparison += analysis.comparison_table(
+            results, [r for r in all_results if r["experiment"] == notes["controls_from"] and not r.get("options")])
+    out += comparison + cdf_tables(results) + analysis.ablation_table([r for r in results if r.get("ablation")])
+    out += [f"![{name}](figures/{name}.png)", ""] + _text(notes.get("findings"))
+    return out
+
+
+def write_report(results: list[dict[str, Any]], results_dir: str, path: str) -> str:
+    notes = load_notes(results_dir)
+    sections = notes.get("experiments") or {}
+    experiments = sorted({r["experiment"] for r in results})
+    order = [e for e in sections if e in experiments] + [e for e in experiments if e not in sections]
+    out = ["# Results", "", "Written by `python -m ppn_jax.report results --out docs` from `results/*/*.json`: its "
+           "words come from `results/report.yaml`, its numbers from the results alone.", ""]
+    out += _text(notes.get("intro"))
+    table = paper_table(results)
+    if table:
+        out += ["## Beside the paper", ""] + _text(notes.get("paper")) + table + _text(notes.get("paper_after"))
+    for name in order:
+        out += experiment_section(name, [r for r in results if r["experiment"] == name], sections.get(name) or {},
+                                  results)
+    with open(path, "w") as f:
+        f.write("\n".join(out).rstrip() + "\n")
+    return path
+
+
+def analyse(results_dir: str, out_dir: str) -> dict[str, str]:
+    """Write RESULTS_DIR/summary.csv, OUT/results.md and OUT/figures/<experiment>.png; returns their paths."""
+    results = analysis.load_results(results_dir)
+    if not results:
+        raise FileNotFoundError(f"no run results under {results_dir}/<experiment>/<run>.json")
+    written = {"summary": os.path.join(results_dir, "summary.csv"), "report": os.path.join(out_dir, "results.md")}
+    analysis.write_summary_csv(analysis.summary_rows(results), written["summary"])
+    os.makedirs(os.path.join(out_dir, "figures"), exist_ok=True)
+    for experiment in sorted({r["experiment"] for r in results}):
+        path = os.path.join(out_dir, "figures", f"{experiment}.png")
+        analysis.plot_experiment([r for r in results if r["experiment"] == experiment], path)
+        written[experiment] = path
+    write_report(results, results_dir, written["report"])
+    return written
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(prog="python -m ppn_jax.report", description=__doc__.splitlines()[0])
+    parser.add_argument("results_dir", help="folder of <experiment>/<run>.json results (and report.yaml)")
+    parser.add_argument("--out", default="docs", help="folder for results.md and figures/")
+    args = parser.parse_args(argv)
+    try:
+        written = analyse(args.results_dir, args.out)
+    except FileNotFoundError as e:
+        print(f"error: {e}", file=sys.stderr)
+        return 2
+    for name, path in written.items():
+        print(f"{name}: {path}", file=sys.stderr)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

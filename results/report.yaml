@@ -1,0 +1,158 @@
+# The words of docs/results.md; `python -m ppn_jax.report results --out docs` adds every number from the results.
+intro: |
+  Each run trains its seeds vmapped in one compiled program, 1M env steps per seed (1,003,520: whole chunks of
+  iterations), with the paper's settings (OpenAI baselines' PPO2 for MuJoCo; PPN's network; the std schedule from
+  0.5 to 0.2). A seed's *training return* is the mean raw return of the episodes that ended in its last 10
+  iterations; its *evaluation return* is the mean of 10 deterministic episodes of its final policy. Tables give the
+  mean +- std over seeds (ddof 0); p-values are two-sided Welch's t-tests of the seeds' training returns. The tasks
+  are brax's MJX ports of the paper's Gym MuJoCo tasks (swimmer written on MJX from brax's model), which differ from
+  Gym's -v2 tasks in reward terms, contacts, termination and observations: compare PPN with PPO2 within our
+  columns, not our numbers with the paper's.
+
+  Machines: "H100" is an NVIDIA H100 80GB HBM3 and "H200" an NVIDIA H200, both with jax 0.11.2, mujoco 4.0.1,
+  mujoco-mjx 3.17.0, brax 0.14.2, flax 0.12.10, optax 0.2.8; "CPU" is a 2-core x86-64 CPU with jax 0.10.2, mujoco
+  4.0.1 and mujoco-mjx 3.17.0 (mujoco and mujoco-mjx 4.1.0 where said). A run that trained on two machines resumed
+  from its checkpoint, env states included.
+paper: |
+  The paper's PPN (grounded clipping, Gym -v2 tasks) beside our baseline comparison, 15 seeds (5 on
+  inverted_double_pendulum):
+paper_after: |
+  PPN is ahead of PPO2 significantly on ant (d=2) and swimmer (d=1), level on halfcheetah, humanoid (d=2) and
+  inverted_pendulum (all at its cap), behind in mean within noise on walker2d and inverted_double_pendulum, and
+  behind significantly on hopper, at both depths, and on humanoid at d=1. The hopper section below finds what
+  explains the hopper gap.
+experiments:
+  baseline:
+    title: "The baseline comparison: PPO2, PPN d=1, PPN d=2"
+    question: |
+      The paper's main comparison: PPO2 (PPN with alpha_r = 0, d_pi = 1, d_v = 0, the paper's Remark: same
+      network, same loop) against PPN at depth 1 and 2 on the eight tasks. The optional row "PPO2 (baselines net)"
+      is PPO2 with OpenAI baselines' separate 64x64 tanh actor and critic instead of PPN's network.
+    commands:
+      - python -m ppn_jax.sweep configs/sweeps/baseline.yaml
+      - python -m ppn_jax.sweep configs/sweeps/baseline_network.yaml
+    machines: >-
+      ant, hopper, humanoid, walker2d, swimmer: H100; halfcheetah: H200; inverted_pendulum,
+      inverted_double_pendulum and every baselines-network row: CPU. A task's three runs trained in one program.
+    findings: |
+      The baselines network is the strongest PPO2 on hopper and inverted_double_pendulum and level with PPN d=1
+      on swimmer, so on hopper the shared unit-length encoder costs PPO2 too. On inverted_double_pendulum every
+      run that reaches the cap (about 9355) stays near it, so its spread is all-or-nothing; the paper's 4337 is
+      Gym's task, which pays less per step. Ant's and walker2d's normal-fit CDFs are the paper's analysis; on ant
+      PPN d=2's distribution lies right of PPO2's.
+  hopper_gap:
+    title: "Hopper: why PPN trails PPO2"
+    question: |
+      The losses follow the paper (they match an independent NumPy version of its objective, and PPO2 through the
+      trainer matches an independently written PPO2 update), so the cause lies in what the objective does on this
+      task. Each ablation changes one thing; PPO2 and PPN d=2 train in the same program as controls, 50 agents
+      side by side, 5 seeds each:
+
+      | variant | what it tests |
+      | --- | --- |
+      | PPN d_pi=1 d_v=0 d_r=1 | PPO2's policy and value terms plus the reward head at the real state |
+      | PPN d=1 (alpha_v=1) | the real state's value term at PPO2's weight despite the average over d_v + 1 terms |
+      | PPN d_pi=1 d_v=2 d_r=2 | no policy term at depth 1 (which halves the real state's policy weight at d=2) |
+      | real state full weight | `depth_weighting: real_state_full`: each head's real-state term at full weight plus the mean of its deeper terms |
+      | no model gradients into the encoder | `encoder_model_gradients: false`: depth >= 1 terms train the transition and heads, not the encoder |
+      | alpha_r=10, alpha_r=100 | a stronger reward signal (the normalised reward's loss is small) |
+      | standardised reward target | `reward_target: standardized`: the reward head predicts the reward standardised over each batch |
+
+      The second Welch table tests the same runs against the baseline comparison's 15-seed PPO2 and PPN d=2 of
+      the same configuration, trained in another program.
+    commands:
+      - >-
+        python -m ppn_jax.sweep configs/sweeps/hopper_gap.yaml --only hopper_ppo2 hopper_ppn_d2
+        hopper_ppn_dpi1_dv0_dr1 hopper_ppn_d1_av1 hopper_ppn_dpi1_dv2_dr2 hopper_ppn_d2_realfull
+        hopper_ppn_d2_encstop hopper_ppn_d2_ar10 hopper_ppn_d2_ar100 hopper_ppn_d2_rstd
+    machines: H200 (compile 49 s, 399 s to train the 50 agents 1M steps each).
+    controls_from: baseline
+    findings: |
+      - **The real state's weight explains the gap.** With the real state's terms at full weight, PPN d=2 is
+        level with PPO2 (against both PPO2 controls) and ahead of the 15-seed PPN d=2 significantly, with the
+        smallest spread of any run. Against its own 5-seed PPN d=2 control the difference is within noise, so the
+        claim rests on 5 seeds; `configs/sweeps/baseline_real_state_full.yaml` runs the variant on all eight tasks
+        at 15 seeds beside the baseline.
+      - **It is not one head's weight alone.** Raising only the value term to PPO2's weight, or dropping the
+        depth-1 policy term, does not help; the latter is behind both controls in mean. Keeping the deeper terms
+        and adding the real state's at full weight does.
+      - **The model's gradients help the encoder.** Stopping them makes PPN significantly worse than the 15-seed
+        PPN d=2: the depth rollout is not what costs PPN on hopper.
+      - **The reward head's signal is not the cause.** alpha_r of 10 and the standardised target are ahead of PPN
+        d=2 in mean, alpha_r of 100 level, none significantly. The reward head alone added to PPO2's terms lands at
+        PPN d=2's level, below the 15-seed PPO2: the auxiliary reward loss on the shared encoder does not help this
+        task by itself.
+      - The spec's runs that change static fields (squared value loss for PPO2 and PPN, the projection off) train
+        in programs of their own and have no results yet.
+  clipping:
+    title: "Grounded vs ungrounded clipping, PPN d=2"
+    question: |
+      The paper's first question: clipping every depth's heads around the old parameters at the real later states
+      (grounded) or along the old parameters' own depth rollout (ungrounded), 5 seeds each. The paper has
+      grounded ahead on most tasks (Hopper 2172 against 1356, Walker2d 2937 against 1717). The transition
+      ablation evaluates each final policy with the usual closed loop (mpc), with two actions planned through the
+      learned model from one real state (trajectory), and with one sampled action repeated twice (repeat).
+    commands:
+      - python -m ppn_jax.sweep configs/sweeps/clipping.yaml
+    machines: >-
+      ant, humanoid: H100; halfcheetah: H200; hopper, walker2d, swimmer, the pendulums' grounded runs: CPU; the
+      pendulums' ungrounded runs: CPU with mujoco and mujoco-mjx 4.1.0. A task's pair trained in one program,
+      except the pendulums' ungrounded runs, which trained alone.
+    findings: |
+      No difference between the schemes is significant with 5 seeds: grounded is ahead in mean on humanoid,
+      swimmer and inverted_pendulum, ungrounded on ant, hopper and inverted_double_pendulum, and the two are level
+      on halfcheetah and walker2d. The transition ablation separates them clearly: on every task that learned,
+      the grounded model plans two actions open-loop far better than the ungrounded one, whose plans on the
+      pendulums are hardly better than repeating one action. Ungrounded clipping lets the model drift from the
+      real states, and the policy learns to act on that drift.
+
+      The ungrounded clipped ratio is computed without overflow (docs/ppn.md): written as a product, the ratio
+      became 0 where the old model's prediction lay far from the taken action (dropping that term and its
+      gradient) and NaN where one factor overflowed. The pendulums' ungrounded runs were trained with the exact
+      ratio; the same command with the product formula, same seeds and dependencies, gives inverted_double_pendulum
+      one seed of five at its cap instead of five, so that difference comes from the ratio's computation.
+  heads:
+    title: "Clipped vs unclipped value and reward heads, PPN d=2"
+    question: |
+      Whether the value and reward heads need their clip (the policy ratio stays clipped), on ant and walker2d,
+      5 seeds.
+    commands:
+      - python -m ppn_jax.sweep configs/sweeps/heads.yaml
+    machines: "ant: H100; walker2d: H200 to iteration 270, then CPU."
+    findings: |
+      Unclipped heads are level with clipped ones on both tasks (walker2d's unclipped run ahead in mean, within
+      noise): at d = 2 the heads' clip is not what makes PPN work on these tasks.
+  depth:
+    title: "Depth and the transition ablation, PPN d = 1, 2, 5, 10"
+    question: |
+      How depth changes PPN, on ant and walker2d, 5 seeds, the four depths of a task in one program; with the
+      transition ablation at each run's own depth (plans of d actions).
+    commands:
+      - python -m ppn_jax.sweep configs/sweeps/depth.yaml
+    machines: "ant: H100 (the ablation on the CPU); walker2d: CPU to iteration 100, then H200 (the ablation on the
+      CPU)."
+    findings: |
+      Depth 1 and 2 are level on ant, depth 5 and 10 behind; on walker2d d = 2 is ahead of d = 1 in mean and d = 5
+      and 10 behind, the paper's shape for Walker2d-v2. Open-loop plans keep most of the closed loop's return at
+      d = 2 and less with every further step of depth, and repeating one action keeps much less: the model plans,
+      and its plans decay with length. Walker2d forgives a repeated action over two steps, so d = 2 hardly tests
+      the model there.
+  ppn_check_983k:
+    title: "A first check on hopper, PPO2 and PPN d=2 at 983K steps"
+    question: |
+      The first learning check, 5 seeds each in one program, stopped at its deadline after iteration 480 of 490
+      (983,040 steps per seed); the baseline comparison repeats it at 15 seeds and 1M steps.
+    commands:
+      - python -m ppn_jax.sweep configs/sweeps/ppn_check.yaml --only hopper_ppo2 hopper_ppn_d2
+    machines: H200.
+    findings: |
+      Both learn to hop; PPO2 is ahead in mean, within noise, as the baseline comparison later confirmed with
+      more seeds.
+  smoke:
+    title: "Smoke sweep on the toy task"
+    question: |
+      The whole pipeline (sweep, results, report) in seconds on any machine: PPO2, PPN d=1 and d=2 on toy_balance,
+      3 seeds, 20K steps.
+    commands:
+      - python -m ppn_jax.sweep configs/sweeps/smoke.yaml
+    machines: CPU.
