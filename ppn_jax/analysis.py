@@ -21,6 +21,8 @@ from typing import Any
 
 import numpy as np
 
+from ppn_jax.config import OPTION_MARKS
+
 CDF_POINTS = {"ant": (2, 20, 200, 2000), "walker2d": (4, 40, 400, 4000)}
 COLUMNS = ("task", "algo", "depth", "clipping", "seeds", "steps", "mean_return", "std_return", "eval_mean_return",
            "eval_std_return")
@@ -37,17 +39,6 @@ def load_results(folder: str) -> list[dict[str, Any]]:
     return results
 
 
-OPTION_LABELS = {
-    "alpha_v": lambda v: f"alpha_v={v:g}",
-    "alpha_r": lambda v: f"alpha_r={v:g}",
-    "depth_weighting": lambda v: "real state full weight",
-    "encoder_model_gradients": lambda v: "no model gradients into the encoder",
-    "reward_target": lambda v: "standardised reward target",
-    "regression_loss": lambda v: f"{v} loss",
-    "project_states": lambda v: "no projection",
-}
-
-
 def variant(result: dict[str, Any]) -> str:
     """A run's label: algorithm, depths, clipping scheme and the options it sets away from the defaults."""
     if result["algo"] == "ppo2":
@@ -57,7 +48,7 @@ def variant(result: dict[str, Any]) -> str:
         d_pi, d_v, d_r = (depths.get(k, result["depth"]) for k in ("d_pi", "d_v", "d_r"))
         label = f"PPN d={d_pi}" if d_pi == d_v == d_r else f"PPN d_pi={d_pi} d_v={d_v} d_r={d_r}"
         label += {"ungrounded": " ungrounded", "none": " (value, reward unclipped)"}.get(result.get("clipping"), "")
-    extras = [OPTION_LABELS[name](value) for name, value in (result.get("options") or {}).items()]
+    extras = [OPTION_MARKS[name][1].format(value) for name, value in (result.get("options") or {}).items()]
     return label + (f" ({', '.join(extras)})" if extras else "")
 
 

@@ -45,6 +45,18 @@ RESET_STATES = ("every_step", "per_segment")
 DEPTH_WEIGHTINGS = ("mean", "real_state_full")
 REWARD_TARGETS = ("scaled", "standardized")
 
+# Fields that, set away from their defaults, mark a run as a variant of the objective: the part they add to a
+# sweep run's name and to its label in the report (each a format string of the field's value).
+OPTION_MARKS = {
+    "alpha_v": ("av{:g}", "alpha_v={:g}"),
+    "alpha_r": ("ar{:g}", "alpha_r={:g}"),
+    "depth_weighting": ("realfull", "real state full weight"),
+    "encoder_model_gradients": ("encstop", "no model gradients into the encoder"),
+    "reward_target": ("rstd", "standardised reward target"),
+    "regression_loss": ("{}", "{} loss"),
+    "project_states": ("noproj", "no projection"),
+}
+
 MAX_STEPS = 2**31 - 1  # env steps per agent: the training state counts them in int32
 
 # Defaults that depend on the algorithm: a PPN field left as None takes its value from here.

@@ -42,29 +42,17 @@ from typing import Any
 import yaml
 
 from ppn_jax import checkpoint, rundir, runlog
-from ppn_jax.config import PPN_DEFAULT_ALPHA_R, Config, ConfigError, from_dict, validate
+from ppn_jax.config import OPTION_MARKS, PPN_DEFAULT_ALPHA_R, Config, ConfigError, from_dict, validate
 from ppn_jax.program import program_key
 
 SPEC_KEYS = ("name", "results", "runs_dir", "share_programs", "ablation", "common", "tasks", "variants", "runs")
 ABLATION_KEYS = ("modes", "episodes")
 
 
-# Fields whose non-default values name a run (and label it in the analysis), with the name's part.
-OPTION_NAMES = {
-    "alpha_v": lambda v: f"av{v:g}",
-    "alpha_r": lambda v: f"ar{v:g}",
-    "depth_weighting": lambda v: "realfull",
-    "encoder_model_gradients": lambda v: "encstop",
-    "reward_target": lambda v: "rstd",
-    "regression_loss": lambda v: v,
-    "project_states": lambda v: "noproj",
-}
-
-
 def options(config: Config) -> dict[str, Any]:
-    """The fields of OPTION_NAMES that the config sets away from their defaults (alpha_r: away from PPN's 1.0)."""
+    """The fields of OPTION_MARKS that the config sets away from their defaults (alpha_r: away from PPN's 1.0)."""
     default = Config()
-    out = {name: getattr(config, name) for name in OPTION_NAMES if getattr(config, name) != getattr(default, name)}
+    out = {name: getattr(config, name) for name in OPTION_MARKS if getattr(config, name) != getattr(default, name)}
     if "alpha_r" in out and (config.algo == "ppo2" or config.reward_coef == PPN_DEFAULT_ALPHA_R):
         del out["alpha_r"]
     return out
@@ -80,7 +68,7 @@ def run_name(config: Config) -> str:
     if config.network != "ppn":
         name += f"_{config.network}"
     for field_name, value in options(config).items():
-        name += f"_{OPTION_NAMES[field_name](value)}"
+        name += f"_{OPTION_MARKS[field_name][0].format(value)}"
     return name
 
 
