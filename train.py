@@ -1,6 +1,6 @@
 """Train PPN or PPO2: `python train.py [--config configs/FILE.yaml] [--FIELD VALUE ...]` (see --help)."""
 
-from ppn_jax.cli import exit_with, main
+from ppn_jax.cli import entry
 
 if __name__ == "__main__":
-    exit_with(main())
+    entry()

@@ -22,8 +22,11 @@ import jax
 import numpy as np
 import orbax.checkpoint as ocp
 
+from ppn_jax import quiet
 from ppn_jax.config import Config, to_dict
 from ppn_jax.rundir import RunDirError, describe_os_error
+
+quiet.install()
 
 CHECKPOINT_DIR = "checkpoints"
 _abandoned_io = False  # set once a restore or a save here has failed, leaving orbax's other reads or writes behind

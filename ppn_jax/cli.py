@@ -114,6 +114,11 @@ def exit_with(code: int) -> NoReturn:
     sys.exit(code)
 
 
+def entry() -> NoReturn:
+    """The `ppn-train` command (and `python -m ppn_jax`, `python train.py`)."""
+    exit_with(main())
+
+
 def main(argv: list[str] | None = None) -> int:
     try:
         config, resume_dir, overwrite = parse(argv)
@@ -121,9 +126,18 @@ def main(argv: list[str] | None = None) -> int:
         print(f"error: {e}", file=sys.stderr)
         return 2
     from ppn_jax.checkpoint import CheckpointError, quiet_logs
+    from ppn_jax.parallel import gpu_unused
     from ppn_jax.runner import NonFiniteError, RunInterrupted, WriteFailed, train_run
 
     quiet_logs()
+    unused = gpu_unused()
+    if unused:
+        print(f"warning: {unused}", file=sys.stderr)
+    steps = config.num_iterations * config.batch_size
+    if steps != config.total_steps:
+        print(f"total_steps={config.total_steps} rounded up to {steps:,} env steps per agent: whole chunks of "
+              f"iterations_per_chunk={config.iterations_per_chunk} iterations of num_envs x unroll_length = "
+              f"{config.batch_size} steps.", file=sys.stderr)
 
     try:
         summary = train_run(config, resume_dir, overwrite=overwrite)

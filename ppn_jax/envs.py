@@ -14,8 +14,13 @@ import functools
 
 import jax
 import jax.numpy as jnp
-from brax.envs.base import Env, PipelineEnv, State
 from flax import struct
+
+from ppn_jax import quiet
+
+quiet.install()
+with quiet.mjx_import():
+    from brax.envs.base import Env, PipelineEnv, State
 
 MJX_TASKS = ("hopper", "walker2d", "halfcheetah", "inverted_pendulum", "inverted_double_pendulum", "humanoid", "ant")
 

@@ -255,7 +255,12 @@ def main(argv: list[str] | None = None) -> int:
     return 0
 
 
-if __name__ == "__main__":
+def entry() -> None:
+    """The `ppn-evaluate` command (and `python -m ppn_jax.evaluate`)."""
     from ppn_jax.checkpoint import exit_command
 
     exit_command(main())
+
+
+if __name__ == "__main__":
+    entry()

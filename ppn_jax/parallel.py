@@ -15,6 +15,8 @@ Both are the same jitted program with sharding annotations on its input and outp
 
 from __future__ import annotations
 
+import glob
+import shutil
 from typing import Any, NamedTuple
 
 import jax
@@ -42,6 +44,17 @@ class Plan(NamedTuple):
         if self.mode == "none":
             return f"one device ({kind})"
         return f"{self.mode} axis split over {self.num_devices} devices ({kind})"
+
+
+def gpu_unused() -> str | None:
+    """A one-line hint where an NVIDIA GPU is visible (nvidia-smi, /dev/nvidia*) but JAX runs on the CPU, as with a
+    CPU-only jaxlib; None otherwise."""
+    if jax.default_backend() != "cpu":
+        return None
+    if shutil.which("nvidia-smi") is None and not glob.glob("/dev/nvidia[0-9]*"):
+        return None
+    return ("an NVIDIA GPU is visible but JAX runs on the CPU; install JAX's CUDA wheels with "
+            "pip install -e '.[cuda12]' (or pip install 'jax[cuda12]').")
 
 
 def plan(config: Config, num_agents: int) -> Plan:

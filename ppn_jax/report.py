@@ -163,5 +163,10 @@ def main(argv: list[str] | None = None) -> int:
     return 0
 
 
-if __name__ == "__main__":
+def entry() -> None:
+    """The `ppn-report` command (and `python -m ppn_jax.report`)."""
     sys.exit(main())
+
+
+if __name__ == "__main__":
+    entry()

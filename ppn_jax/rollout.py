@@ -6,9 +6,9 @@ from typing import NamedTuple
 
 import jax
 import jax.numpy as jnp
-from brax.envs.base import Env
 
 from ppn_jax import distribution, envs, normalize
+from ppn_jax.envs import Env
 from ppn_jax.networks import Network, act
 
 

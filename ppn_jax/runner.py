@@ -225,6 +225,8 @@ def _train(trainer: Trainer, configs: list[Config], run_dirs: list[str], layout,
     bounds = np.cumsum([0] + [c.seeds for c in configs])
     print(f"run director{'y' if len(configs) == 1 else 'ies'} {', '.join(run_dirs)}; {layout.describe()}",
           file=sys.stderr)
+    print(f"compiling the training program ({num_agents} agents; tens of seconds on a CPU, a minute or two for a "
+          "large MJX task)", file=sys.stderr)
     chunk = parallel.compile_chunk(layout, jax.vmap(trainer.train_chunk), state)
     compile_s = time.time() - start
     print(f"compiled in {compile_s:.1f}s; {lead.num_iterations} iterations of {lead.batch_size} steps "

@@ -377,5 +377,10 @@ def main(argv: list[str] | None = None) -> int:
         return 1
     return 0
 
-if __name__ == "__main__":
+def entry() -> None:
+    """The `ppn-sweep` command (and `python -m ppn_jax.sweep`)."""
     checkpoint.exit_command(main())
+
+
+if __name__ == "__main__":
+    entry()

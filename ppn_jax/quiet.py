@@ -1,0 +1,49 @@
+"""Third-party messages that a run does not need, held back exactly: nothing else is filtered.
+
+- mujoco.mjx prints "Failed to import warp: ..." and "Failed to import mujoco_warp: ..." on stdout when it is first
+  imported without the optional warp-lang package (its JAX implementation is the one used); stdout carries only a
+  command's final JSON line.
+- brax warns, when it loads a model, that its pipelines are not actively maintained; its MJX environments are what
+  the tasks use.
+- orbax logs two absl warnings each time a checkpoint manager is opened read-only, which is how checkpoints are
+  read here.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import io
+import logging
+import sys
+import warnings
+from collections.abc import Iterator
+
+MJX_IMPORT_LINES = ("Failed to import warp:", "Failed to import mujoco_warp:")
+BRAX_MAINTENANCE = r"Brax System, piplines and environments are not actively being maintained"
+ORBAX_READ_ONLY = ("CheckpointManagerOptions.read_only=True, setting save_interval_steps=0",
+                   "Given directory is read only=")
+
+
+@contextlib.contextmanager
+def mjx_import() -> Iterator[None]:
+    """Around the first import of brax (which imports mujoco.mjx): its two warp lines are dropped, any other line it
+    prints is passed on to stdout."""
+    captured = io.StringIO()
+    with contextlib.redirect_stdout(captured):
+        yield
+    for line in captured.getvalue().splitlines(keepends=True):
+        if not line.startswith(MJX_IMPORT_LINES):
+            sys.stdout.write(line)
+
+
+class _OrbaxReadOnlyNotices(logging.Filter):
+    def filter(self, record: logging.LogRecord) -> bool:
+        return not str(record.msg).startswith(ORBAX_READ_ONLY)
+
+
+def install() -> None:
+    """Hold back brax's maintenance warning and orbax's read-only notices (idempotent)."""
+    warnings.filterwarnings("ignore", message=BRAX_MAINTENANCE, category=UserWarning)
+    absl = logging.getLogger("absl")
+    if not any(isinstance(f, _OrbaxReadOnlyNotices) for f in absl.filters):
+        absl.addFilter(_OrbaxReadOnlyNotices())

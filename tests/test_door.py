@@ -1,0 +1,57 @@
+"""What a new user meets first: a quiet console (stdout is the final JSON line), a hint when a GPU goes unused,
+the rounding of total_steps said, and the installed entry points."""
+
+import json
+import os
+import subprocess
+import sys
+
+import pytest
+
+from ppn_jax import parallel, quiet
+
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+TOY = ["--config", os.path.join(ROOT, "configs/toy_balance_ppn_d2.yaml"), "--total_steps", "1000",
+       "--iterations_per_chunk", "2", "--progress", "false"]
+
+
+def test_a_run_prints_one_json_line_on_stdout_and_no_third_party_noise(tmp_path):
+    result = subprocess.run([sys.executable, os.path.join(ROOT, "train.py"), *TOY, "--run_dir", str(tmp_path),
+                             "--run_name", "quiet"], capture_output=True, text=True, cwd=ROOT, timeout=600)
+    assert result.returncode == 0, result.stderr[-3000:]
+    (line,) = result.stdout.splitlines()  # `python train.py ... | jq` works
+    assert json.loads(line)["run_dir"] == str(tmp_path / "quiet")
+    for noise in (*quiet.MJX_IMPORT_LINES, "not actively being maintained", "WARNING:absl"):
+        assert noise not in result.stdout + result.stderr
+    # 1000 steps are 2 iterations of 16 envs x 32 steps: said, with the whole-chunk rule.
+    assert "total_steps=1000 rounded up to 1,024 env steps per agent" in result.stderr
+    assert "compiling the training program" in result.stderr and "compiled in" in result.stderr
+    script = f"from ppn_jax import load_policy; load_policy({str(tmp_path / 'quiet')!r})"
+    load = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, cwd=ROOT, timeout=300)
+    assert load.returncode == 0 and load.stdout == "" and "absl" not in load.stderr, load.stderr[-2000:]
+
+
+def test_other_lines_printed_during_the_mjx_import_pass_through(capsys):
+    with quiet.mjx_import():
+        print("Failed to import warp: No module named 'warp'")
+        print("something else")
+    assert capsys.readouterr().out == "something else\n"
+
+
+def test_a_visible_gpu_unused_by_jax_gets_a_hint(tmp_path, monkeypatch):
+    fake = tmp_path / "nvidia-smi"
+    fake.write_text("#!/bin/sh\n")
+    fake.chmod(0o755)
+    monkeypatch.setenv("PATH", f"{tmp_path}:{os.environ['PATH']}")
+    hint = parallel.gpu_unused()  # this machine's JAX runs on the CPU
+    assert hint is not None and "pip install -e '.[cuda12]'" in hint
+
+
+@pytest.mark.parametrize("argv", [[sys.executable, "-m", "ppn_jax", "--help"],
+                                  [os.path.join(os.path.dirname(sys.executable), "ppn-train"), "--help"]],
+                         ids=["python -m ppn_jax", "ppn-train"])
+def test_the_training_command_is_installed(argv):
+    if not os.path.exists(argv[0]):
+        pytest.skip("the package is not installed with its console scripts in this environment")
+    result = subprocess.run(argv, capture_output=True, text=True, cwd=ROOT, timeout=120)
+    assert result.returncode == 0 and "--task {hopper," in result.stdout
