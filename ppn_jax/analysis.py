@@ -21,6 +21,7 @@ from typing import Any
 
 import numpy as np
 
+from ppn_jax import runlog
 from ppn_jax.config import OPTION_MARKS
 
 CDF_POINTS = {"ant": (2, 20, 200, 2000), "walker2d": (4, 40, 400, 4000)}
@@ -164,6 +165,32 @@ def mean_curve(result: dict[str, Any], points: int = 100) -> tuple[np.ndarray, n
     grid = np.linspace(max(c["env_steps"][0] for c in logged), result["steps"], points)
     stacked = np.stack([np.interp(grid, c["env_steps"], c["episode_return"]) for c in logged])
     return grid, stacked.mean(axis=0), stacked.std(axis=0)
+
+
+def plot_run(rows: list[dict[str, Any]], summary: dict[str, Any], path: str) -> None:
+    """A run's learning_curve.png: the training return's mean and one-std band over seeds against env steps, and the
+    final deterministic evaluation (mean and std over seeds) where the run made one."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    result = {"curves": runlog.learning_curves(rows), "steps": summary["env_steps"]}
+    fig, ax = plt.subplots(figsize=(6, 4))
+    if any(c["env_steps"] for c in result["curves"].values()):
+        grid, mean, std = mean_curve(result)
+        ax.plot(grid, mean, label=f"training return ({summary['seeds']} seeds)")
+        ax.fill_between(grid, mean - std, mean + std, alpha=0.2)
+    if summary.get("eval_mean_return") is not None:
+        ax.errorbar([summary["env_steps"]], [summary["eval_mean_return"]], yerr=[summary["eval_std_return"]],
+                    fmt="o", capsize=4, label="deterministic evaluation")
+    ax.set_title(f"{summary['task']}, {summary['algo']}")
+    ax.set_xlabel("env steps per agent")
+    ax.set_ylabel("return")
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path, dpi=100)
+    plt.close(fig)
 
 
 def plot_experiment(results: list[dict[str, Any]], path: str) -> None:

@@ -28,7 +28,7 @@ from ppn_jax.config import (
     validate,
 )
 from ppn_jax.rundir import RunDirError, holds_run, resume_config
-from ppn_jax.runlog import run_path, strict
+from ppn_jax.runlog import CURVE_FILE, run_path, strict
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -150,5 +150,24 @@ def main(argv: list[str] | None = None) -> int:
     except RunInterrupted as e:
         print(e, file=sys.stderr)
         return 0
-    print(json.dumps(strict({k: summary[k] for k in ("run_dir", "mean_return", "std_return", "train_s")})))
+    print(closing_lines(config, summary), file=sys.stderr)
+    keys = ("run_dir", "mean_return", "std_return", "eval_mean_return", "eval_std_return", "train_s")
+    print(json.dumps(strict({k: summary.get(k) for k in keys})))
     return 0
+
+
+def closing_lines(config: Config, summary: dict) -> str:
+    """What a finished run says last: its returns, where its curve is, and the commands a user runs next."""
+    run = summary["run_dir"]
+    lines = ["no episode ended during training" if summary.get("mean_return") is None else
+             f"training return {summary['mean_return']:.1f} +- {summary['std_return']:.1f} over {config.seeds} "
+             "seed(s) (the episodes of the last 10 iterations)"]
+    if summary.get("eval_mean_return") is not None:
+        lines.append(f"evaluation return {summary['eval_mean_return']:.1f} +- {summary['eval_std_return']:.1f} "
+                     f"(deterministic, {config.eval_episodes} episodes per seed)")
+    lines += [f"learning curve: {os.path.join(run, CURVE_FILE)}", "next:",
+              f"  python -m ppn_jax.evaluate {run} --render          # replay the policy (HTML, MP4)",
+              f"  python train.py --resume {run} --total_steps {2 * config.total_steps}   # train it further"]
+    if config.tensorboard:
+        lines.append(f"  tensorboard --logdir {os.path.join(run, 'tensorboard')}")
+    return "\n".join(lines)

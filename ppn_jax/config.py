@@ -197,9 +197,12 @@ class Config:
     )
     keep_checkpoints: int = _field(3, "host", "How many of the newest checkpoints to keep.")
     eval_episodes: int = _field(
-        0, "host", "Episodes per seed of a deterministic evaluation of the final policy (0: none), in summary.json."
+        10, "host", "Episodes per seed of a deterministic evaluation of the final policy (0: none), printed beside "
+        "the training return and kept in summary.json."
     )
-    tensorboard: bool = _field(False, "host", "Also write TensorBoard event files (seed 0's metrics).")
+    tensorboard: bool = _field(
+        False, "host", "Also write TensorBoard event files: every metric's mean, std, min and max over seeds."
+    )
     progress: bool = _field(True, "host", "Show a live progress line.")
 
     # --- derived values ---------------------------------------------------------------------------------------

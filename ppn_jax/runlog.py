@@ -13,6 +13,8 @@ import numpy as np
 
 from ppn_jax.config import Config
 
+CURVE_FILE = "learning_curve.png"
+
 # Names of the loss metrics in the metrics file.
 LOSS_NAMES = {"total": "loss", "policy": "policy_loss", "value": "value_loss", "reward": "reward_loss"}
 
@@ -82,13 +84,16 @@ class MetricsWriter:
         self._file.write("".join(json.dumps(row, allow_nan=False) + "\n" for row in rows))
         self._file.flush()
         if self._tb is not None:
-            first_seed = min(row["seed"] for row in rows)
-            for row in rows:
-                if row["seed"] != first_seed:
-                    continue
-                for name, value in row.items():
-                    if isinstance(value, (int, float)) and name not in ("iteration", "seed"):
-                        self._tb.add_scalar(name, value, row["env_steps"])
+            for iteration in sorted({row["iteration"] for row in rows}):
+                seeds = [row for row in rows if row["iteration"] == iteration]
+                for name in seeds[0]:
+                    values = [row[name] for row in seeds if isinstance(row[name], (int, float))
+                              and not isinstance(row[name], bool)]
+                    if name in ("iteration", "seed", "env_steps") or not values:
+                        continue
+                    for statistic, value in (("mean", np.mean(values)), ("std", np.std(values)),
+                                             ("min", np.min(values)), ("max", np.max(values))):
+                        self._tb.add_scalar(f"{name}/{statistic}", float(value), seeds[0]["env_steps"])
             self._tb.flush()
 
     def close(self) -> None:
@@ -148,6 +153,18 @@ def final_returns(rows: list[dict[str, Any]], last: int = 10) -> dict[int, float
         recent = [value for iteration, value in reported if iteration > newest - last] or [reported[-1][1]]
         out[seed] = float(np.mean(recent))
     return out
+
+
+def learning_curves(rows: list[dict[str, Any]]) -> dict[str, Any]:
+    """Per seed, (env steps, return) of every iteration in which episodes finished."""
+    curves: dict[str, dict[str, list]] = {}
+    for row in rows:
+        if row.get("episode_return") is None:
+            continue
+        curve = curves.setdefault(str(row["seed"]), {"env_steps": [], "episode_return": []})
+        curve["env_steps"].append(row["env_steps"])
+        curve["episode_return"].append(row["episode_return"])
+    return curves
 
 
 def return_summary(rows: list[dict[str, Any]]) -> dict[str, Any]:

@@ -16,7 +16,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from ppn_jax import checkpoint, parallel, rundir, runlog
+from ppn_jax import analysis, checkpoint, parallel, rundir, runlog
 from ppn_jax.config import Config, ConfigError, save_yaml
 from ppn_jax.program import hyperparams
 from ppn_jax.trainer import Trainer, make_train
@@ -309,6 +309,7 @@ def _train(trainer: Trainer, configs: list[Config], run_dirs: list[str], layout,
         if jax.process_index() == 0:
             try:
                 runlog.write_json(os.path.join(m.run_dir, "summary.json"), summary, indent=2)
+                analysis.plot_run(m.rows, summary, os.path.join(m.run_dir, runlog.CURVE_FILE))
             except OSError as e:
                 raise _write_failed(e, run_dirs) from None
         summaries.append(summary)

@@ -160,18 +160,6 @@ def result_path(spec: dict[str, Any], config: Config) -> str:
     return os.path.join(spec["results"], spec["name"], f"{config.run_name}.json")
 
 
-def learning_curves(rows: list[dict[str, Any]]) -> dict[str, Any]:
-    """Per seed, (env steps, return) of every iteration in which episodes finished."""
-    curves: dict[str, dict[str, list]] = {}
-    for row in rows:
-        if row.get("episode_return") is None:
-            continue
-        curve = curves.setdefault(str(row["seed"]), {"env_steps": [], "episode_return": []})
-        curve["env_steps"].append(row["env_steps"])
-        curve["episode_return"].append(row["episode_return"])
-    return curves
-
-
 def transition_ablation(run_dir: str, ablation: dict[str, Any]) -> dict[str, dict[str, float]]:
     """{mode: {seed: mean return}} of a run's final policies under each action-selection mode (sampling actions;
     plan length d = d_pi). 'trajectory' needs the transition model, so a 'baselines' network skips it."""
@@ -200,7 +188,7 @@ def write_result(spec: dict[str, Any], config: Config, summary: dict[str, Any]) 
         "steps": summary["env_steps"],
         "final_return_by_seed": summary["final_return_by_seed"],
         "eval_return_by_seed": summary.get("eval_return_by_seed"),
-        "curves": learning_curves(rows), "summary": summary,
+        "curves": runlog.learning_curves(rows), "summary": summary,
     }
     if spec.get("ablation"):
         result["ablation"] = transition_ablation(run_dir, spec["ablation"])

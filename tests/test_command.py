@@ -25,6 +25,23 @@ def hopper_run(tmp_path_factory):
     return folder / "run"
 
 
+def scalar_tags(folder):
+    """The scalar tags in a folder's TensorBoard event files (TFRecord framing: length, its CRC, data, its CRC)."""
+    import struct
+
+    from tensorboardX.proto import event_pb2
+
+    tags = set()
+    for name in os.listdir(folder):
+        with open(folder / name, "rb") as f:
+            while header := f.read(12):
+                (length,) = struct.unpack("<Q", header[:8])
+                event = event_pb2.Event.FromString(f.read(length))
+                f.read(4)
+                tags |= {value.tag for value in event.summary.value}
+    return tags
+
+
 def test_train_command_writes_the_run_directory(hopper_run):
     run = hopper_run
     config = yaml.safe_load((run / "config.yaml").read_text())
@@ -38,6 +55,8 @@ def test_train_command_writes_the_run_directory(hopper_run):
     summary = json.loads((run / "summary.json").read_text())
     assert set(summary["final_return_by_seed"]) == {"5", "6"} and summary["env_steps"] == 4096
     assert any(name.startswith("events") for name in os.listdir(run / "tensorboard"))
+    assert {"loss/mean", "loss/std", "loss/min", "loss/max"} <= scalar_tags(run / "tensorboard")  # all seeds
+    assert (run / "learning_curve.png").exists() and "eval_mean_return" in summary
 
 
 def test_evaluate_with_render_writes_html_and_mp4(hopper_run):

@@ -20,7 +20,12 @@ def test_a_run_prints_one_json_line_on_stdout_and_no_third_party_noise(tmp_path)
                              "--run_name", "quiet"], capture_output=True, text=True, cwd=ROOT, timeout=600)
     assert result.returncode == 0, result.stderr[-3000:]
     (line,) = result.stdout.splitlines()  # `python train.py ... | jq` works
-    assert json.loads(line)["run_dir"] == str(tmp_path / "quiet")
+    summary = json.loads(line)
+    assert summary["run_dir"] == str(tmp_path / "quiet")
+    assert summary["eval_mean_return"] is not None  # a deterministic evaluation by default, beside the training return
+    assert "evaluation return" in result.stderr and f"python -m ppn_jax.evaluate {tmp_path / 'quiet'}" in result.stderr
+    with open(tmp_path / "quiet" / "learning_curve.png", "rb") as f:
+        assert f.read(8) == b"\x89PNG\r\n\x1a\n"
     for noise in (*quiet.MJX_IMPORT_LINES, "not actively being maintained", "WARNING:absl"):
         assert noise not in result.stdout + result.stderr
     # 1000 steps are 2 iterations of 16 envs x 32 steps: said, with the whole-chunk rule.
