@@ -204,6 +204,11 @@ class Config:
         False, "host", "Also write TensorBoard event files: every metric's mean, std, min and max over seeds."
     )
     progress: bool = _field(True, "host", "Show a live progress line.")
+    compilation_cache: str = _field(
+        "~/.cache/ppn_jax/xla", "host", "Folder of JAX's persistent compilation cache, so that a later run of the "
+        "same program loads it instead of compiling again; 'none' turns it off. JAX_COMPILATION_CACHE_DIR, where set, "
+        "wins."
+    )
 
     # --- derived values ---------------------------------------------------------------------------------------
     @property

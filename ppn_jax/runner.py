@@ -114,6 +114,14 @@ def train_run(config: Config, resume_dir: str | None = None, deadline: float | N
     return train_runs([config], [resume_dir], deadline, overwrite)[0]
 
 
+def use_compilation_cache(folder: str) -> None:
+    """Point JAX's persistent compilation cache at `folder` ('none': leave it off), unless the environment's
+    JAX_COMPILATION_CACHE_DIR already chose one."""
+    if os.environ.get("JAX_COMPILATION_CACHE_DIR") or folder.lower() == "none":
+        return
+    jax.config.update("jax_compilation_cache_dir", os.path.expanduser(folder))
+
+
 def _claim(configs: list[Config], resume_dirs: list[str | None], overwrite: bool) -> list[rundir.Lock]:
     """Lock every run's directory for this process: new runs' (refusing one that holds a run unless `overwrite`),
     resumed runs' as they are. On failure the locks taken are given up and nothing is left behind."""
@@ -194,6 +202,7 @@ def train_runs(configs: list[Config], resume_dirs: list[str | None] | None = Non
     write is a WriteFailed naming the last good checkpoint.
     """
     resume_dirs = resume_dirs or [None] * len(configs)
+    use_compilation_cache(configs[0].compilation_cache)
     with _StopOnSignal() as stop:
         start = time.time()
         lead = configs[0]

@@ -60,3 +60,22 @@ def test_the_training_command_is_installed(argv):
         pytest.skip("the package is not installed with its console scripts in this environment")
     result = subprocess.run(argv, capture_output=True, text=True, cwd=ROOT, timeout=120)
     assert result.returncode == 0 and "--task {hopper," in result.stdout
+
+
+def test_the_persistent_compilation_cache_is_on_by_default(tmp_path, monkeypatch):
+    import jax
+
+    from ppn_jax import Config
+    from ppn_jax.runner import use_compilation_cache
+
+    assert Config().compilation_cache == "~/.cache/ppn_jax/xla"
+    before = jax.config.jax_compilation_cache_dir
+    try:
+        monkeypatch.setenv("JAX_COMPILATION_CACHE_DIR", "/elsewhere")  # the environment's choice wins
+        use_compilation_cache(str(tmp_path))
+        assert jax.config.jax_compilation_cache_dir == before
+        monkeypatch.delenv("JAX_COMPILATION_CACHE_DIR")
+        use_compilation_cache(str(tmp_path))
+        assert jax.config.jax_compilation_cache_dir == str(tmp_path)
+    finally:
+        jax.config.update("jax_compilation_cache_dir", before)
