@@ -65,7 +65,8 @@ experiments:
         python -m ppn_jax.sweep configs/sweeps/hopper_gap.yaml --only hopper_ppo2 hopper_ppn_d2
         hopper_ppn_dpi1_dv0_dr1 hopper_ppn_d1_av1 hopper_ppn_dpi1_dv2_dr2 hopper_ppn_d2_realfull
         hopper_ppn_d2_encstop hopper_ppn_d2_ar10 hopper_ppn_d2_ar100 hopper_ppn_d2_rstd
-    machines: H200 (compile 49 s, 399 s to train the 50 agents 1M steps each).
+    machines: H200, all 50 agents in one program (each result's summary holds the program's compile and training
+      time).
     controls_from: baseline
     findings: |
       - **The real state's weight explains the gap.** With the real state's terms at full weight, PPN d=2 is
