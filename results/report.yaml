@@ -102,10 +102,10 @@ experiments:
     findings: |
       No difference between the schemes is significant with 5 seeds: grounded is ahead in mean on humanoid,
       swimmer and inverted_pendulum, ungrounded on ant, hopper and inverted_double_pendulum, and the two are level
-      on halfcheetah and walker2d. The transition ablation separates them clearly: on every task that learned,
-      the grounded model plans two actions open-loop far better than the ungrounded one, whose plans on the
-      pendulums are hardly better than repeating one action. Ungrounded clipping lets the model drift from the
-      real states, and the policy learns to act on that drift.
+      on halfcheetah and walker2d. The transition ablation separates them clearly: on every task but swimmer
+      (which learns little) the grounded model's open-loop plans keep more of its closed-loop return than the
+      ungrounded model's, and on the pendulums, humanoid and walker2d the ungrounded plans do no better, or barely
+      better, than repeating one action. Ungrounded clipping lets the model drift from the real states.
 
       The ungrounded clipped ratio is computed without overflow (docs/ppn.md): written as a product, the ratio
       became 0 where the old model's prediction lay far from the taken action (dropping that term and its
