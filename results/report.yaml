@@ -36,10 +36,9 @@ experiments:
       inverted_double_pendulum and every baselines-network row: CPU. A task's three runs trained in one program.
     findings: |
       The baselines network is the strongest PPO2 on hopper and inverted_double_pendulum and level with PPN d=1
-      on swimmer, so on hopper the shared unit-length encoder costs PPO2 too. On inverted_double_pendulum every
-      run that reaches the cap (about 9355) stays near it, so its spread is all-or-nothing; the paper's 4337 is
-      Gym's task, which pays less per step. Ant's and walker2d's normal-fit CDFs are the paper's analysis; on ant
-      PPN d=2's distribution lies right of PPO2's.
+      on swimmer, so on hopper the shared unit-length encoder costs PPO2 too. On inverted_double_pendulum a seed
+      ends at the cap (about 9355) or far below it, so the spread is wide with 5 seeds. Ant's and walker2d's
+      normal-fit CDFs are the paper's analysis; on ant PPN d=2's distribution lies right of PPO2's.
   hopper_gap:
     title: "Hopper: why PPN trails PPO2"
     question: |
@@ -133,7 +132,7 @@ experiments:
     machines: "ant: H100 (the ablation on the CPU); walker2d: CPU to iteration 100, then H200 (the ablation on the
       CPU)."
     findings: |
-      Depth 1 and 2 are level on ant, depth 5 and 10 behind; on walker2d d = 2 is ahead of d = 1 in mean and d = 5
+      Depth 1 and 2 are level on ant, depth 5 and 10 behind in mean (within noise with 5 seeds); on walker2d d = 2 is ahead of d = 1 in mean and d = 5
       and 10 behind, the paper's shape for Walker2d-v2. Open-loop plans keep most of the closed loop's return at
       d = 2 and less with every further step of depth, and repeating one action keeps much less: the model plans,
       and its plans decay with length. Walker2d forgives a repeated action over two steps, so d = 2 hardly tests
