@@ -151,11 +151,6 @@ def _ablation(path: str, ablation: Any) -> dict[str, Any]:
     return {"modes": modes, "episodes": episodes}
 
 
-def run_path(config: Config) -> str:
-    """A sweep run's directory (load_spec puts every run under <runs_dir>/<sweep name>/<run name>)."""
-    return os.path.join(config.run_dir, config.run_name)
-
-
 def result_path(spec: dict[str, Any], config: Config) -> str:
     return os.path.join(spec["results"], spec["name"], f"{config.run_name}.json")
 
@@ -178,7 +173,7 @@ def transition_ablation(run_dir: str, ablation: dict[str, Any]) -> dict[str, dic
 
 
 def write_result(spec: dict[str, Any], config: Config, summary: dict[str, Any]) -> str:
-    run_dir = run_path(config)
+    run_dir = runlog.run_path(config)
     rows = runlog.read_metrics(os.path.join(run_dir, "metrics.jsonl"))
     d_pi, d_v, d_r = config.depths
     result = {
@@ -199,21 +194,22 @@ def write_result(spec: dict[str, Any], config: Config, summary: dict[str, Any]) 
 
 
 def has_final_checkpoint(config: Config) -> bool:
-    return checkpoint.saved_iterations(run_path(config))[-1:] == [config.num_iterations]
+    return checkpoint.saved_iterations(runlog.run_path(config))[-1:] == [config.num_iterations]
 
 
 def finished_summary(config: Config) -> dict[str, Any] | None:
     """The summary.json of a run that finished training to the config's length, or None (unfinished, or finished
     to a shorter length that the config now extends). Its final returns are read again from the run's log, the one
     place they are computed (`runlog.return_summary`)."""
-    path = os.path.join(run_path(config), "summary.json")
+    run_dir = runlog.run_path(config)
+    path = os.path.join(run_dir, "summary.json")
     if not os.path.exists(path) or not has_final_checkpoint(config):
         return None
     with open(path) as f:
         summary = json.load(f)
     if summary["env_steps"] != config.num_iterations * config.batch_size:
         return None
-    return {**summary, **runlog.return_summary(runlog.read_metrics(os.path.join(run_path(config), "metrics.jsonl")))}
+    return {**summary, **runlog.return_summary(runlog.read_metrics(os.path.join(run_dir, "metrics.jsonl")))}
 
 
 def add_missing_ablation(spec: dict[str, Any], config: Config) -> bool:
@@ -226,9 +222,9 @@ def add_missing_ablation(spec: dict[str, Any], config: Config) -> bool:
         return False
     if not has_final_checkpoint(config):
         print(f"sweep {spec['name']}: {config.run_name} has no ablation and its final checkpoint is not in "
-              f"{run_path(config)}, so none is added", file=sys.stderr)
+              f"{runlog.run_path(config)}, so none is added", file=sys.stderr)
         return False
-    result["ablation"] = transition_ablation(run_path(config), spec["ablation"])
+    result["ablation"] = transition_ablation(runlog.run_path(config), spec["ablation"])
     runlog.write_json(path, result)
     return True
 
@@ -240,7 +236,7 @@ def program_groups(configs: list[Config], share_programs: bool = True) -> list[l
         return [[c] for c in configs]
     groups: dict[tuple, list[Config]] = {}
     for config in configs:
-        saved = checkpoint.saved_iterations(run_path(config))
+        saved = checkpoint.saved_iterations(runlog.run_path(config))
         groups.setdefault((program_key(config), saved[-1] if saved else 0), []).append(config)
     return list(groups.values())
 
@@ -280,7 +276,7 @@ def run_sweep(spec: dict[str, Any], configs: list[Config], minutes: float | None
     status: dict[str, str] = {}
     pending = []
     for config in configs:
-        marker = os.path.join(run_path(config), FAILED_MARKER)
+        marker = os.path.join(runlog.run_path(config), FAILED_MARKER)
         if os.path.exists(result_path(spec, config)):
             status[config.run_name] = "skipped"
             if spec.get("ablation") and not defer_ablation and add_missing_ablation(spec, config):
@@ -295,11 +291,12 @@ def run_sweep(spec: dict[str, Any], configs: list[Config], minutes: float | None
         else:
             pending.append(config)
     for config in pending:  # a resumed run trains on its checkpoint's settings: the spec may not have moved them
-        if checkpoint.saved_iterations(run_path(config)):
-            rundir.check_resume_changes(rundir.saved_config(run_path(config)), config, run_path(config))
+        if checkpoint.saved_iterations(runlog.run_path(config)):
+            run_dir = runlog.run_path(config)
+            rundir.check_resume_changes(rundir.saved_config(run_dir), config, run_dir)
     while pending and not past_deadline():
         group = program_groups(pending, spec.get("share_programs", True))[0]
-        run_dirs = [run_path(c) for c in group]
+        run_dirs = [runlog.run_path(c) for c in group]
         resume = [d if checkpoint.saved_iterations(d) else None for d in run_dirs]
         names = [f"{c.run_name} ({'resuming' if r else 'starting'})" for c, r in zip(group, resume, strict=True)]
         print(f"sweep {spec['name']}: {', '.join(names)}", file=sys.stderr)
