@@ -31,7 +31,7 @@ import numpy as np
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 sys.path.insert(0, ROOT)
 
-from ppn_jax import Config, envs, make_train, parallel  # noqa: E402
+from ppn_jax import Config, envs, make_train, parallel, tasks  # noqa: E402
 
 SETTINGS = {"paper": dict(num_envs=64, seeds=15), "throughput": dict(num_envs=4096, seeds=1)}
 
@@ -70,7 +70,7 @@ def steady_seconds(compiled, arg, calls: int) -> float:
 
 def raw_simulator(task: str, total_envs: int, steps: int):
     """Build the raw simulator's 100-step scan with random actions over `total_envs` envs."""
-    env = envs.make_env(task)
+    env = tasks.make_env(task)
     state = envs.reset(env, jax.random.PRNGKey(0), total_envs)
 
     def rollout(state):
@@ -104,7 +104,7 @@ def brax_ppo(task: str, num_envs: int, unroll_length: int, num_minibatches: int,
     if not hasattr(jax, "device_put_replicated"):
         jax.device_put_replicated = lambda x, devices: jax.tree.map(
             lambda a: jnp.stack([jnp.asarray(a)] * len(devices)), x)
-    env = envs.make_env(task) if task == "swimmer" else brax_envs.get_environment(task, backend="mjx")
+    env = tasks.make_env(task) if task == "swimmer" else brax_envs.get_environment(task, backend="mjx")
     samples = num_envs * unroll_length
     metrics = []
     start = time.time()

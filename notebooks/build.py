@@ -67,10 +67,10 @@ ax.set_xlabel("env steps"); ax.set_ylabel("episode return"); ax.legend(); plt.sh
                       "`trajectory` (plan d actions through the learned core module) and `repeat`."),
     new_code_cell('''import functools
 import jax.numpy as jnp
-from ppn_jax import envs, load_agents, run_episodes
+from ppn_jax import envs, load_agents, run_episodes, tasks
 
 agents = load_agents(summaries["ppn"]["run_dir"])
-env = envs.make_env(task)
+env = tasks.make_env(task)
 def mean_return(mode, params, stats, log_std, obs_clip, key):
     return run_episodes(env, agents.network, params, stats, log_std, key, mode=mode, depth=2, num_episodes=4,
                         episode_length=agents.config.episode_length, deterministic=True, obs_clip=obs_clip

@@ -33,6 +33,8 @@ _API = {
     "load_policy": "ppn_jax.policy",
     "load_agents": "ppn_jax.policy",
     "run_episodes": "ppn_jax.evaluate",
+    "evaluate_agents": "ppn_jax.evaluate",
+    "train_runs": "ppn_jax.runner",
 }
 
 __all__ = sorted(_API)

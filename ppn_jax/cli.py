@@ -29,6 +29,7 @@ from ppn_jax.config import (
 )
 from ppn_jax.rundir import RunDirError, holds_run, resume_config
 from ppn_jax.runlog import CURVE_FILE, run_path, strict
+from ppn_jax.tasks import listing
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -40,6 +41,8 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--config", metavar="FILE", help="YAML file of field: value; options below override it.")
     parser.add_argument("--resume", metavar="RUN_DIR",
                         help="Continue a run from its newest checkpoint (only a few fields may be overridden).")
+    parser.add_argument("--list_tasks", action="store_true",
+                        help="Print every name --task takes (brax's MJX tasks, MuJoCo Playground's) and exit.")
     parser.add_argument("--overwrite", action="store_true",
                         help="Replace what the run directory holds with this new run (without it, a new run refuses "
                         "a directory that holds one).")
@@ -57,6 +60,8 @@ def accepted(name: str) -> str:
     """What a field takes, for --help: its choices, or its type (and 'none' where it may be left unset). The
     values are parsed and checked by `config` itself, so a wrong one gets our one-sentence message."""
     f = FIELDS[name]
+    if "metavar" in f.metadata:
+        return f.metadata["metavar"]
     if "choices" in f.metadata:
         return "{" + ",".join(f.metadata["choices"]) + "}"
     kind = {int: "INT", float: "FLOAT", bool: "{true,false}", str: "TEXT"}[base_type(name)]
@@ -120,6 +125,10 @@ def entry() -> NoReturn:
 
 
 def main(argv: list[str] | None = None) -> int:
+    argv = sys.argv[1:] if argv is None else argv
+    if "--list_tasks" in argv:
+        print(listing())
+        return 0
     try:
         config, resume_dir, overwrite = parse(argv)
     except (ConfigError, RunDirError) as e:
@@ -128,6 +137,13 @@ def main(argv: list[str] | None = None) -> int:
     from ppn_jax.checkpoint import CheckpointError, quiet_logs
     from ppn_jax.parallel import gpu_unused
     from ppn_jax.runner import NonFiniteError, RunInterrupted, WriteFailed, train_run
+    from ppn_jax.tasks import make_env
+
+    try:
+        make_env(config.task)  # a Playground name is known only to Playground's registry
+    except ConfigError as e:
+        print(f"error: {e}", file=sys.stderr)
+        return 2
 
     quiet_logs()
     unused = gpu_unused()

@@ -17,6 +17,7 @@ the field, the value and what is accepted; the command turns that into exit code
 from __future__ import annotations
 
 import dataclasses
+import importlib.util
 import math
 import typing
 from dataclasses import dataclass, field
@@ -24,17 +25,9 @@ from typing import Any
 
 import yaml
 
-TASKS = (
-    "hopper",
-    "walker2d",
-    "swimmer",
-    "halfcheetah",
-    "inverted_pendulum",
-    "inverted_double_pendulum",
-    "humanoid",
-    "ant",
-    "toy_balance",
-)
+from ppn_jax import tasks
+from ppn_jax.errors import ConfigError
+
 ALGOS = ("ppn", "ppo2")
 NETWORKS = ("ppn", "baselines")
 STD_MODES = ("schedule", "learned")
@@ -64,10 +57,6 @@ PPN_DEFAULT_DEPTH = 2
 PPN_DEFAULT_ALPHA_R = 1.0  # not given by the paper; TreeQN's value
 
 
-class ConfigError(ValueError):
-    """A configuration value that is not accepted; the message is one sentence for the user."""
-
-
 def _field(default, kind: str, help: str, **kwargs):
     return field(default=default, metadata={"kind": kind, "help": help, **kwargs})
 
@@ -77,7 +66,8 @@ class Config:
     """Everything a run needs. Defaults are the paper's (OpenAI baselines PPO2 on MuJoCo) unless noted."""
 
     # --- task and algorithm -------------------------------------------------------------------------------
-    task: str = _field("inverted_pendulum", "static", f"Environment: one of {', '.join(TASKS)}.", choices=TASKS)
+    task: str = _field("inverted_pendulum", "static", f"Environment: one of {', '.join(tasks.BUILTIN_TASKS)}, or "
+                       "playground/NAME (MuJoCo Playground); --list_tasks lists them all.", metavar="NAME")
     algo: str = _field(
         "ppn", "variant", "Algorithm: 'ppn' or 'ppo2' (PPN with alpha_r=0, d_pi=1, d_v=0).", choices=ALGOS
     )
@@ -202,6 +192,10 @@ class Config:
     )
     tensorboard: bool = _field(
         False, "host", "Also write TensorBoard event files: every metric's mean, std, min and max over seeds."
+    )
+    wandb: str | None = _field(
+        None, "host", "Also log to Weights & Biases, to this project (every metric's mean, std, min and max over "
+        "seeds, and the config); off by default. WANDB_MODE=offline keeps the logs in the run directory."
     )
     progress: bool = _field(True, "host", "Show a live progress line.")
     compilation_cache: str = _field(
@@ -372,8 +366,10 @@ def _unit_interval(config: Config, name: str) -> None:
     _check(0.0 <= value <= 1.0, f"{name}={value} is not accepted; it must lie in [0, 1].")
 
 
-def validate(config: Config) -> Config:
-    """Check every field; return the config unchanged or raise ConfigError with one sentence."""
+def validate(config: Config, own_env: bool = False) -> Config:
+    """Check every field; return the config unchanged or raise ConfigError with one sentence. own_env: the run
+    trains an environment object of its own, and `task` is only its label."""
+    tasks.check_name(config.task, own_env)
     for name, f in FIELDS.items():
         if "choices" in f.metadata:
             _choice(config, name, f.metadata["choices"])
@@ -397,6 +393,10 @@ def validate(config: Config) -> Config:
     _check(config.num_iterations * config.batch_size <= MAX_STEPS,
            f"total_steps={config.total_steps} is not accepted; a run takes at most {MAX_STEPS:,} env steps per agent "
            "(its step counters are 32-bit), after rounding up to whole chunks.")
+    if config.wandb is not None:
+        _check(bool(config.wandb.strip()), "wandb='' is not accepted; give a Weights & Biases project name.")
+        _check(importlib.util.find_spec("wandb") is not None,
+               f"wandb={config.wandb!r} needs Weights & Biases: pip install 'ppn_jax[wandb]'.")
     if config.run_name is not None:
         _check(bool(config.run_name) and config.run_name not in (".", "..") and "/" not in config.run_name
                and "\\" not in config.run_name and "\0" not in config.run_name,

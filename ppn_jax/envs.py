@@ -1,8 +1,10 @@
-"""Tasks and the vectorised, auto-resetting environment layer.
+"""The environments' common shape, and the vectorised, auto-resetting environment layer over it.
 
-The paper's eight MuJoCo tasks come from `brax.envs` on the MJX backend, except swimmer, which brax offers only on
-its `generalized` backend (broken on current jax): `Swimmer` below steps brax's own swimmer model on MJX with
-brax's observation and reward. `toy_balance` is a cheap pure-JAX task for tests and smoke runs.
+Every task (`tasks.py` names them) is an object with brax's `Env` interface: `reset(key) -> state`,
+`step(state, action) -> state`, `action_size`, where a state has `obs` [O], `reward` [] and `done` []. Here live
+the tasks brax lacks on MJX and the adapter for MuJoCo Playground's environments: swimmer, which brax offers only on
+its `generalized` backend (broken on current jax), is brax's own swimmer model stepped on MJX with brax's
+observation and reward; `toy_balance` is a cheap pure-JAX task for tests and smoke runs.
 
 The layer keeps *termination* (the episode really ended: no bootstrap) and *truncation* (the time limit cut it:
 bootstrap from the true last observation) apart, and resets each finished env with a fresh random initial state.
@@ -17,12 +19,11 @@ import jax.numpy as jnp
 from flax import struct
 
 from ppn_jax import quiet
+from ppn_jax.errors import ConfigError
 
 quiet.install()
 with quiet.mjx_import():
     from brax.envs.base import Env, PipelineEnv, State
-
-MJX_TASKS = ("hopper", "walker2d", "halfcheetah", "inverted_pendulum", "inverted_double_pendulum", "humanoid", "ant")
 
 
 class ToyBalance(Env):
@@ -98,19 +99,71 @@ class Swimmer(PipelineEnv):
         return jnp.concatenate([pipeline_state.q[2:], pipeline_state.qd])
 
 
-@functools.cache  # one object per task, so programs built from it (evaluate.run_seeds) are compiled once
-def make_env(task: str) -> Env:
-    """The single-env task (brax `Env` interface: reset(key) -> State, step(State, action) -> State); stateless, so
-    shared by every caller."""
-    if task == "toy_balance":
-        return ToyBalance()
-    if task == "swimmer":
-        return Swimmer()
-    if task in MJX_TASKS:
-        from brax import envs
+class PlaygroundEnv(Env):
+    """A MuJoCo Playground environment (`mujoco_playground.MjxEnv`) behind brax's `Env` interface.
 
-        return envs.get_environment(task, backend="mjx")
-    raise ValueError(f"unknown task {task!r}")
+    The Playground state rides whole in `pipeline_state`, so its `info` (its own key, counters) and `metrics` go on
+    as Playground keeps them. A dictionary observation (Playground's locomotion tasks: the policy's 'state' beside
+    the critic's 'privileged_state') gives the policy its 'state' entry.
+    """
+
+    def __init__(self, env):
+        self.playground = env
+
+    def _wrap(self, inner) -> State:
+        obs = inner.obs["state"] if isinstance(inner.obs, dict) else inner.obs
+        return State(pipeline_state=inner, obs=obs, reward=inner.reward, done=inner.done, metrics={}, info={})
+
+    def reset(self, rng: jax.Array) -> State:
+        return self._wrap(self.playground.reset(rng))
+
+    def step(self, state: State, action: jax.Array) -> State:
+        return self._wrap(self.playground.step(state.pipeline_state, action))
+
+    @property
+    def observation_size(self) -> int:
+        return observation_size(self)
+
+    @property
+    def action_size(self) -> int:
+        return self.playground.action_size
+
+    @property
+    def backend(self) -> str:
+        return "mjx"
+
+    @property
+    def mj_model(self):
+        return self.playground.mj_model
+
+    @property
+    def dt(self) -> float:
+        return self.playground.dt
+
+
+def check_env(env) -> None:
+    """ConfigError with one sentence unless `env` has brax's `Env` interface and its states the fields the trainer
+    reads: a vector observation, a scalar reward and done. Traces one reset and one step, runs nothing."""
+    missing = [name for name in ("reset", "step") if not callable(getattr(env, name, None))]
+    if missing or not isinstance(getattr(env, "action_size", None), int):
+        what = ", ".join(missing + ([] if isinstance(getattr(env, "action_size", None), int) else ["action_size"]))
+        raise ConfigError(f"the environment object {type(env).__name__} lacks {what}; it needs brax's Env interface: "
+                          "reset(key) -> state, step(state, action) -> state and an integer action_size.")
+    try:
+        first = jax.eval_shape(env.reset, jax.random.PRNGKey(0))
+        after = jax.eval_shape(env.step, first, jax.ShapeDtypeStruct((env.action_size,), jnp.float32))
+    except Exception as e:  # the user's code: any failure is theirs to see, in one sentence
+        raise ConfigError(f"the environment object {type(env).__name__} failed a traced reset and step "
+                          f"({type(e).__name__}: {str(e).splitlines()[0] if str(e) else ''}).") from e
+    for state, when in ((first, "reset"), (after, "step")):
+        fields = {name: getattr(state, name, None) for name in ("obs", "reward", "done")}
+        if any(value is None for value in fields.values()):
+            raise ConfigError(f"the state from {type(env).__name__}.{when} lacks obs, reward or done; the trainer "
+                              "reads all three.")
+        if len(fields["obs"].shape) != 1 or fields["reward"].shape != () or fields["done"].shape != ():
+            raise ConfigError(f"{type(env).__name__}.{when} gives obs {fields['obs'].shape}, reward "
+                              f"{fields['reward'].shape}, done {fields['done'].shape}; the trainer needs a vector "
+                              "observation [O] and a scalar reward and done per env.")
 
 
 def observation_size(env: Env) -> int:

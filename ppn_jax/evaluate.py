@@ -21,7 +21,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from ppn_jax import core, distribution, envs, normalize
+from ppn_jax import core, distribution, envs, normalize, tasks
 from ppn_jax.networks import Network, act, observe
 
 MODES = ("mpc", "trajectory", "repeat")
@@ -149,14 +149,16 @@ def _seeds_program(env, net: Network, episode_options: tuple) -> Callable:
     return jax.jit(jax.vmap(one_seed))
 
 
-def evaluate_agents(agents, mode: str, depth: int, episodes: int, deterministic: bool) -> dict:
+def evaluate_agents(agents, mode: str, depth: int, episodes: int, deterministic: bool, env=None) -> dict:
     """Every seed of loaded `agents` (`policy.load_agents`) for `episodes` episodes in `mode`: a JSON-ready report
-    with the returns and lengths of every episode and the mean and std over seeds of each seed's mean return."""
+    with the returns and lengths of every episode and the mean and std over seeds of each seed's mean return.
+    env: the environment object a run trained on through `make_train(config, env=...)` (default: its task's)."""
     config = agents.config
     keys = jax.vmap(jax.random.PRNGKey)(np.asarray(agents.seeds) + 20_000)
-    results = run_seeds(envs.make_env(config.task), agents.network, agents.params, agents.obs_stats, agents.log_std,
-                        agents.obs_clip, keys, mode=mode, depth=depth, num_episodes=episodes,
-                        episode_length=config.episode_length, deterministic=deterministic)
+    env = env or tasks.make_env(config.task)
+    results = run_seeds(env, agents.network, agents.params, agents.obs_stats, agents.log_std, agents.obs_clip, keys,
+                        mode=mode, depth=depth, num_episodes=episodes, episode_length=config.episode_length,
+                        deterministic=deterministic)
     per_seed = results.returns.mean(axis=1)
     return {
         "task": config.task, "algo": config.algo, "iteration": agents.iteration, "mode": mode, "depth": depth,
@@ -178,7 +180,7 @@ def main(argv: list[str] | None = None) -> int:
     from ppn_jax.checkpoint import CheckpointError, quiet_logs
     from ppn_jax.config import ConfigError
     from ppn_jax.policy import load_agents
-    from ppn_jax.render import episode_states, render_html, render_mp4
+    from ppn_jax.render import can_render_html, episode_states, render_html, render_mp4
     from ppn_jax.rundir import describe_os_error
     from ppn_jax.runlog import write_json
 
@@ -192,7 +194,8 @@ def main(argv: list[str] | None = None) -> int:
                         "run's depth, 1 for ppo2)")
     parser.add_argument("--deterministic", action="store_true", help="act with the policy mean, no sampling")
     parser.add_argument("--iteration", type=int, default=None, help="checkpoint to load (default: the newest)")
-    parser.add_argument("--render", action="store_true", help="also write an HTML replay of one episode per seed")
+    parser.add_argument("--render", action="store_true",
+                        help="also write an MP4 (and, for brax's tasks, an HTML replay) of one episode per seed")
     args = parser.parse_args(argv)
     if args.episodes < 1 or (args.depth is not None and args.depth < 1):
         print("error: --episodes and --depth must be at least 1.", file=sys.stderr)
@@ -223,9 +226,15 @@ def main(argv: list[str] | None = None) -> int:
     if args.render and config.task == "toy_balance":
         print("error: --render needs an MJX task; toy_balance has nothing to draw.", file=sys.stderr)
         return 2
-    env = envs.make_env(config.task)
+    try:
+        env = tasks.make_env(config.task)
+    except ConfigError as e:
+        print(f"error: {e} A run trained on an environment object of its own is evaluated through the Python API, "
+              "evaluate_agents(load_agents(run_dir), ..., env=...).", file=sys.stderr)
+        return 2
     stats = agents.obs_stats
-    report = {"run_dir": args.run_dir, **evaluate_agents(agents, args.mode, depth, args.episodes, args.deterministic)}
+    report = {"run_dir": args.run_dir,
+              **evaluate_agents(agents, args.mode, depth, args.episodes, args.deterministic, env)}
     name = f"eval_{args.mode}_d{depth}{'_deterministic' if args.deterministic else ''}.json"
     try:
         write_json(os.path.join(args.run_dir, name), report, indent=2)
@@ -240,13 +249,14 @@ def main(argv: list[str] | None = None) -> int:
             states, length = render(pick(agents.params), pick(stats) if stats is not None else None,
                                     agents.obs_clip[k], jax.random.PRNGKey(seed))
             states = jax.device_get(states)
-            path = os.path.join(args.run_dir, f"episode_seed{seed}.html")
-            with open(path, "w") as f:
-                f.write(render_html(env, states, int(length)))
-            print(f"wrote {path} ({int(length)} steps)", file=sys.stderr)
+            stem = os.path.join(args.run_dir, f"episode_seed{seed}")
+            if can_render_html(env):
+                with open(stem + ".html", "w") as f:
+                    f.write(render_html(env, states, int(length)))
+                print(f"wrote {stem}.html ({int(length)} steps)", file=sys.stderr)
             try:
-                render_mp4(env, states, int(length), path[: -len(".html")] + ".mp4")
-                print(f"wrote {path[: -len('.html')]}.mp4", file=sys.stderr)
+                render_mp4(env, states, int(length), stem + ".mp4")
+                print(f"wrote {stem}.mp4 ({int(length)} steps)", file=sys.stderr)
             except Exception as e:  # no GL backend or no encoder: the HTML replay still stands
                 print(f"no MP4 ({type(e).__name__}: {str(e).splitlines()[0] if str(e) else ''}); needs MuJoCo's "
                       "renderer with a GL backend (MUJOCO_GL=egl) and imageio-ffmpeg (pip install "

@@ -35,7 +35,7 @@ class Agents(NamedTuple):
 def checkpoint_config(run_dir: str, iteration: int, meta: dict) -> Config:
     """The config a checkpoint was saved with (its own record, not config.yaml, which a later command may have
     rewritten); CheckpointError where config.yaml disagrees with it on the task or the number of seeds."""
-    config = validate(from_dict(meta["config"]))
+    config = validate(from_dict(meta["config"]), own_env=True)  # a run of an env object of its own loads too
     on_disk = saved_config(run_dir)
     for name in ("task", "seeds", "seed", "network", "hidden_size", "project_states"):
         if getattr(on_disk, name) != getattr(config, name):

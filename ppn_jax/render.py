@@ -31,8 +31,23 @@ def episode_states(env, net: Network, params, obs_stats, key, *, episode_length:
     return states, jnp.sum(alive)
 
 
+def can_render_html(env) -> bool:
+    """brax's HTML viewer draws brax's systems; Playground's and a user's environments have none."""
+    return hasattr(env, "sys")
+
+
+def _mj_model(env):
+    return env.mj_model if hasattr(env, "mj_model") else env.sys.mj_model
+
+
+def _physics(states):
+    """The MJX data of stacked states: Playground's states hold it in `data`; brax's MJX states are MJX data."""
+    return getattr(states, "data", states)
+
+
 def render_html(env, states, length: int) -> str:
-    """brax's HTML viewer (three.js, loaded from a CDN by the browser) of the first `length` stacked states."""
+    """brax's HTML viewer (three.js, loaded from a CDN by the browser) of the first `length` stacked states of a
+    brax environment (`can_render_html`)."""
     from brax.io import html
 
     frames = [jax.tree.map(lambda x, t=t: x[t], states) for t in range(length)]
@@ -47,7 +62,7 @@ def render_mp4(env, states, length: int, path: str, width: int = 480, height: in
     import imageio.v2 as imageio
     import mujoco
 
-    model = env.sys.mj_model
+    model = _mj_model(env)
     data = mujoco.MjData(model)
     camera = mujoco.MjvCamera()
     mujoco.mjv_defaultFreeCamera(model, camera)
@@ -57,7 +72,8 @@ def render_mp4(env, states, length: int, path: str, width: int = 480, height: in
     renderer = mujoco.Renderer(model, height, width)
     frames = []
     try:
-        q, qd = np.asarray(states.q), np.asarray(states.qd)
+        physics = _physics(states)
+        q, qd = np.asarray(physics.qpos), np.asarray(physics.qvel)
         for t in range(length):
             data.qpos[:], data.qvel[:] = q[t], qd[t]
             mujoco.mj_forward(model, data)

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import hashlib
 import json
 import math
 import os
@@ -11,7 +12,8 @@ from typing import Any
 
 import numpy as np
 
-from ppn_jax.config import Config
+from ppn_jax import tasks
+from ppn_jax.config import Config, to_dict
 
 CURVE_FILE = "learning_curve.png"
 
@@ -21,7 +23,7 @@ LOSS_NAMES = {"total": "loss", "policy": "policy_loss", "value": "value_loss", "
 
 def run_path(config: Config) -> str:
     """The directory a run that starts from scratch trains into: run_dir/run_name (default: task_algo_time)."""
-    name = config.run_name or f"{config.task}_{config.algo}_{time.strftime('%Y%m%d-%H%M%S')}"
+    name = config.run_name or f"{tasks.slug(config.task)}_{config.algo}_{time.strftime('%Y%m%d-%H%M%S')}"
     return os.path.join(config.run_dir, name)
 
 
@@ -64,36 +66,55 @@ def metric_rows(metrics, first_iteration: int, first_seed: int) -> list[dict[str
     return rows
 
 
+def seed_statistics(rows: list[dict[str, Any]]) -> list[tuple[int, dict[str, float]]]:
+    """Per iteration of metrics `rows` (one per iteration and seed): (env steps, {'metric/mean' | '/std' | '/min' |
+    '/max': value over the seeds}), for loggers that draw one curve per statistic."""
+    out = []
+    for iteration in sorted({row["iteration"] for row in rows}):
+        seeds = [row for row in rows if row["iteration"] == iteration]
+        scalars = {}
+        for name in seeds[0]:
+            values = [row[name] for row in seeds if isinstance(row[name], (int, float))
+                      and not isinstance(row[name], bool)]
+            if name in ("iteration", "seed", "env_steps") or not values:
+                continue
+            for statistic, reduce in (("mean", np.mean), ("std", np.std), ("min", np.min), ("max", np.max)):
+                scalars[f"{name}/{statistic}"] = float(reduce(values))
+        out.append((int(seeds[0]["env_steps"]), scalars))
+    return out
+
+
 class MetricsWriter:
     """Appends one JSON line per (iteration, seed) to metrics.jsonl; each line is written whole and flushed, so an
-    interrupted run leaves a file whose every complete line parses."""
+    interrupted run leaves a file whose every complete line parses. With `config.tensorboard` or `config.wandb`,
+    the statistics over seeds also go to TensorBoard or Weights & Biases."""
 
-    def __init__(self, run_dir: str, tensorboard: bool, primary: bool = True):
+    def __init__(self, run_dir: str, config: Config, primary: bool = True):
         """primary: False on every process but the first of a multi-host run, which then writes nothing."""
         self.path = os.path.join(run_dir, "metrics.jsonl")
         self._file = open(self.path, "a") if primary else None  # noqa: SIM115 (open for the run, closed in close())
-        self._tb = None
-        if tensorboard and primary:
+        self._tb = self._wandb = None
+        if config.tensorboard and primary:
             from tensorboardX import SummaryWriter
 
             self._tb = SummaryWriter(os.path.join(run_dir, "tensorboard"))
+        if config.wandb and primary:
+            self._wandb = _wandb_run(run_dir, config)
 
     def write(self, rows: list[dict[str, Any]]) -> None:
         if self._file is None:
             return
         self._file.write("".join(json.dumps(row, allow_nan=False) + "\n" for row in rows))
         self._file.flush()
+        if self._tb is None and self._wandb is None:
+            return
+        for env_steps, scalars in seed_statistics(rows):
+            if self._tb is not None:
+                for name, value in scalars.items():
+                    self._tb.add_scalar(name, value, env_steps)
+            if self._wandb is not None:
+                self._wandb.log({**scalars, "env_steps": env_steps}, step=env_steps)
         if self._tb is not None:
-            for iteration in sorted({row["iteration"] for row in rows}):
-                seeds = [row for row in rows if row["iteration"] == iteration]
-                for name in seeds[0]:
-                    values = [row[name] for row in seeds if isinstance(row[name], (int, float))
-                              and not isinstance(row[name], bool)]
-                    if name in ("iteration", "seed", "env_steps") or not values:
-                        continue
-                    for statistic, value in (("mean", np.mean(values)), ("std", np.std(values)),
-                                             ("min", np.min(values)), ("max", np.max(values))):
-                        self._tb.add_scalar(f"{name}/{statistic}", float(value), seeds[0]["env_steps"])
             self._tb.flush()
 
     def close(self) -> None:
@@ -101,6 +122,20 @@ class MetricsWriter:
             self._file.close()
         if self._tb is not None:
             self._tb.close()
+        if self._wandb is not None:
+            self._wandb.finish()
+
+
+def _wandb_run(run_dir: str, config: Config):
+    """A Weights & Biases run for `run_dir`, its files inside it; a resumed run continues the same W&B run (its id
+    comes from the directory's path)."""
+    import wandb
+
+    path = os.path.realpath(run_dir)
+    run_id = f"{os.path.basename(path)[:48]}-{hashlib.sha1(path.encode()).hexdigest()[:12]}"
+    return wandb.init(project=config.wandb, name=os.path.basename(path), id=run_id, resume="allow", dir=run_dir,
+                      config=to_dict(config), reinit="create_new",
+                      settings=wandb.Settings(console="off", quiet=True))  # our console stays ours
 
 
 def read_metrics(path: str) -> list[dict[str, Any]]:

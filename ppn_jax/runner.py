@@ -11,6 +11,7 @@ import os
 import signal
 import sys
 import time
+from typing import Any
 
 import jax
 import jax.numpy as jnp
@@ -91,7 +92,7 @@ class _Member:
     def __init__(self, config: Config, run_dir: str, agents: slice, whole: bool):
         self.config, self.run_dir, self.agents, self.whole = config, run_dir, agents, whole
         self.saver = checkpoint.Saver(run_dir, config.keep_checkpoints)
-        self.writer = runlog.MetricsWriter(run_dir, config.tensorboard, primary=jax.process_index() == 0)
+        self.writer = runlog.MetricsWriter(run_dir, config, primary=jax.process_index() == 0)
         self.rows = runlog.read_metrics(self.writer.path) if os.path.exists(self.writer.path) else []
 
     def take(self, tree):
@@ -104,14 +105,15 @@ class _Member:
 
 
 def train_run(config: Config, resume_dir: str | None = None, deadline: float | None = None,
-              overwrite: bool = False) -> dict:
+              overwrite: bool = False, env: Any = None) -> dict:
     """Train `config.seeds` agents (vmapped), chunk by chunk, into a new run directory or a resumed one.
 
     deadline: a `time.time()` after which the run stops as if signalled (checkpoint, then RunInterrupted), so that a
     sweep fits a time-limited machine. A signal during the set-up stops the run before its first chunk.
     overwrite: a new run may replace what its directory holds (otherwise it refuses a directory holding a run).
+    env: an environment object with brax's `Env` interface to train on (`config.task` is then only its label).
     """
-    return train_runs([config], [resume_dir], deadline, overwrite)[0]
+    return train_runs([config], [resume_dir], deadline, overwrite, env)[0]
 
 
 def use_compilation_cache(folder: str) -> None:
@@ -189,7 +191,7 @@ def _prepare_dirs(configs: list[Config], resume_dirs: list[str | None], dirs: li
 
 
 def train_runs(configs: list[Config], resume_dirs: list[str | None] | None = None,
-               deadline: float | None = None, overwrite: bool = False) -> list[dict]:
+               deadline: float | None = None, overwrite: bool = False, env: Any = None) -> list[dict]:
     """Train several runs side by side in one compiled program, as `train_run` trains one.
 
     Their agents (each run's seeds) lie on one vmapped axis, each agent with its run's hyperparameters and variant
@@ -206,7 +208,7 @@ def train_runs(configs: list[Config], resume_dirs: list[str | None] | None = Non
     with _StopOnSignal() as stop:
         start = time.time()
         lead = configs[0]
-        trainer = make_train(lead, tuple(configs[1:]))
+        trainer = make_train(lead, tuple(configs[1:]), env)
         num_agents = sum(c.seeds for c in configs)
         layout = parallel.plan(lead, num_agents)
         locks = _claim(configs, resume_dirs, overwrite)

@@ -41,7 +41,7 @@ from typing import Any
 
 import yaml
 
-from ppn_jax import checkpoint, rundir, runlog
+from ppn_jax import checkpoint, rundir, runlog, tasks
 from ppn_jax.config import OPTION_MARKS, PPN_DEFAULT_ALPHA_R, Config, ConfigError, from_dict, validate
 from ppn_jax.program import program_key
 
@@ -59,7 +59,7 @@ def options(config: Config) -> dict[str, Any]:
 
 
 def run_name(config: Config) -> str:
-    name = f"{config.task}_{config.algo}"
+    name = f"{tasks.slug(config.task)}_{config.algo}"
     if config.algo == "ppn":
         d_pi, d_v, d_r = config.depths
         name += f"_d{d_pi}" if d_pi == d_v == d_r else f"_dpi{d_pi}_dv{d_v}_dr{d_r}"

@@ -15,7 +15,7 @@ import jax.numpy as jnp
 import optax
 from flax import struct
 
-from ppn_jax import distribution, envs, losses, normalize, rollout, targets
+from ppn_jax import distribution, envs, losses, normalize, rollout, targets, tasks
 from ppn_jax.config import Config, validate
 from ppn_jax.networks import Network, make_network, observe
 from ppn_jax.program import HyperParams, check_shareable, hyperparams, program_shape
@@ -89,16 +89,19 @@ def make_optimizer(max_grad_norm, learning_rate) -> optax.GradientTransformation
     )
 
 
-def make_train(config: Config, shared_with: tuple[Config, ...] = ()) -> Trainer:
+def make_train(config: Config, shared_with: tuple[Config, ...] = (), env: Any = None) -> Trainer:
     """The pure training functions of `config`. `shared_with`: other runs whose agents this program also trains
     (their own `hyperparams` passed to `init`); they may differ from `config` only in traced, variant and host
-    fields, and the update is sized for the largest depth among them all."""
-    validate(config)
-    for other in shared_with:
-        validate(other)
+    fields, and the update is sized for the largest depth among them all. `env`: an environment object with brax's
+    `Env` interface to train on instead of the task `config.task` names (which is then only the run's label)."""
+    for one in (config, *shared_with):
+        validate(one, own_env=env is not None)
     check_shareable((config, *shared_with))
     shape = program_shape((config, *shared_with))
-    env = envs.make_env(config.task)
+    if env is None:
+        env = tasks.make_env(config.task)
+    else:
+        envs.check_env(env)
     obs_size, action_size = envs.observation_size(env), env.action_size
     net = make_network(config.network, action_size, config.hidden_size, config.project_states)
     optimizer = make_optimizer(config.max_grad_norm, config.learning_rate)  # its state's structure, for init

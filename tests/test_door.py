@@ -8,7 +8,7 @@ import sys
 
 import pytest
 
-from ppn_jax import parallel, quiet
+from ppn_jax import Config, parallel, quiet, train_run
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 TOY = ["--config", os.path.join(ROOT, "configs/toy_balance_ppn_d2.yaml"), "--total_steps", "1000",
@@ -59,7 +59,7 @@ def test_the_training_command_is_installed(argv):
     if not os.path.exists(argv[0]):
         pytest.skip("the package is not installed with its console scripts in this environment")
     result = subprocess.run(argv, capture_output=True, text=True, cwd=ROOT, timeout=120)
-    assert result.returncode == 0 and "--task {hopper," in result.stdout
+    assert result.returncode == 0 and "--task NAME" in result.stdout and "--list_tasks" in result.stdout
 
 
 def test_the_persistent_compilation_cache_is_on_by_default(tmp_path, monkeypatch):
@@ -79,3 +79,18 @@ def test_the_persistent_compilation_cache_is_on_by_default(tmp_path, monkeypatch
         assert jax.config.jax_compilation_cache_dir == str(tmp_path)
     finally:
         jax.config.update("jax_compilation_cache_dir", before)
+
+
+def test_wandb_offline_logs_statistics_over_seeds(tmp_path, monkeypatch):
+    monkeypatch.setenv("WANDB_MODE", "offline")
+    monkeypatch.setenv("WANDB_SILENT", "true")
+    config = Config(task="toy_balance", num_envs=16, num_minibatches=4, episode_length=100, total_steps=16 * 128 * 10,
+                    seeds=2, run_dir=str(tmp_path), run_name="wb", eval_episodes=0, progress=False, wandb="ppn-test")
+    summary = train_run(config)
+    runs = [d for d in os.listdir(os.path.join(summary["run_dir"], "wandb")) if d.startswith("offline-run-")]
+    assert len(runs) == 1
+    (run_file,) = [n for n in os.listdir(os.path.join(summary["run_dir"], "wandb", runs[0])) if n.endswith(".wandb")]
+    with open(os.path.join(summary["run_dir"], "metrics.jsonl")) as f:
+        assert len([json.loads(line) for line in f]) == 2 * config.num_iterations
+    with open(os.path.join(summary["run_dir"], "wandb", runs[0], run_file), "rb") as f:
+        assert b"episode_return/mean" in f.read()

@@ -5,11 +5,11 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from ppn_jax import Config, envs, make_train, rollout
+from ppn_jax import Config, envs, make_train, rollout, tasks
 
 
 def test_truncation_reports_the_true_last_observation_and_resets():
-    env = envs.make_env("toy_balance")
+    env = tasks.make_env("toy_balance")
     state = envs.reset(env, jax.random.PRNGKey(0), 3)
     # action -x holds x' = x + 0.1 (x - x) = x: the point stays put and never terminates
     step = jax.jit(lambda s, k: envs.step(env, s, -s.obs, envs.fresh_states(env, k, 3), episode_length=4))
@@ -24,7 +24,7 @@ def test_truncation_reports_the_true_last_observation_and_resets():
 
 
 def test_termination_is_not_a_truncation_even_at_the_time_limit():
-    env = envs.make_env("toy_balance")
+    env = tasks.make_env("toy_balance")
     state = envs.reset(env, jax.random.PRNGKey(0), 2)
     push = jnp.ones((2, 2))
     flags = []
@@ -61,7 +61,7 @@ def test_per_segment_resets_restart_ended_envs_from_the_segments_fresh_states():
 @pytest.mark.parametrize("task", ["swimmer", "inverted_pendulum"])
 def test_mjx_task_steps_with_a_stable_compiled_type(task):
     """Real MJX: reset and step compile once; a stepped state has the reset state's types (no weak types)."""
-    env = envs.make_env(task)
+    env = tasks.make_env(task)
     state = envs.reset(env, jax.random.PRNGKey(0), 2)
     action = jnp.zeros((2, env.action_size))
     step = jax.jit(lambda s, k: envs.step(env, s, action, envs.fresh_states(env, k, 2), episode_length=1000))

@@ -5,7 +5,7 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from ppn_jax import core, envs, evaluate
+from ppn_jax import core, envs, evaluate, tasks
 from ppn_jax.evaluate import make_planner, run_episodes
 from ppn_jax.networks import make_network
 
@@ -68,7 +68,7 @@ def test_at_depth_one_the_three_modes_take_the_same_actions():
 
 @pytest.mark.parametrize("mode", ["mpc", "trajectory", "repeat"])
 def test_run_episodes_counts_only_the_first_episode(mode):
-    env = envs.make_env("toy_balance")
+    env = tasks.make_env("toy_balance")
     net = make_network("ppn", env.action_size, hidden_size=16)
     params = net.init(jax.random.PRNGKey(0), jnp.zeros(envs.observation_size(env)), jnp.zeros(env.action_size))
     results = jax.jit(lambda key: run_episodes(env, net, params, None, jnp.zeros(2), key, mode=mode, depth=3,
@@ -81,8 +81,8 @@ def test_run_episodes_counts_only_the_first_episode(mode):
 def test_run_seeds_compiles_once_for_many_runs_of_one_task():
     # Loaded twice (as a sweep's ablation loads each run), the env and network are the same objects, so the second
     # run's evaluation reuses the first one's program.
-    env, net = envs.make_env("toy_balance"), make_network("ppn", 2, hidden_size=16)
-    assert env is envs.make_env("toy_balance") and net is make_network("ppn", 2, hidden_size=16)
+    env, net = tasks.make_env("toy_balance"), make_network("ppn", 2, hidden_size=16)
+    assert env is tasks.make_env("toy_balance") and net is make_network("ppn", 2, hidden_size=16)
     seeds = 3
     params = jax.vmap(lambda k: net.init(k, jnp.zeros(envs.observation_size(env)), jnp.zeros(2)))(
         jax.random.split(jax.random.PRNGKey(0), seeds))

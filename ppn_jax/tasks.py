@@ -1,0 +1,123 @@
+"""What `--task` accepts, and how each name becomes an environment object with brax's `Env` interface.
+
+Three families of names:
+
+- The paper's eight tasks and `toy_balance` (`envs.py`), and the rest of brax's registry on the MJX backend
+  (`reacher`, `pusher`, `humanoidstandup`, `fast`).
+- `playground/NAME`: any MuJoCo Playground environment (its DM Control Suite, locomotion and manipulation
+  registries), on MJX's JAX implementation, behind the `playground` extra.
+- Any object with brax's `Env` interface, passed to `make_train(config, env=...)`; its config's `task` is then only
+  the run's label.
+
+This module imports nothing heavy, so the command checks a name in milliseconds; `make_env` imports what the name
+needs.
+"""
+
+from __future__ import annotations
+
+import functools
+import re
+import textwrap
+
+from ppn_jax.errors import ConfigError
+
+PAPER_TASKS = (
+    "hopper",
+    "walker2d",
+    "swimmer",
+    "halfcheetah",
+    "inverted_pendulum",
+    "inverted_double_pendulum",
+    "humanoid",
+    "ant",
+)
+# brax's registry beyond the paper's tasks (`brax.envs._envs`, checked by the tests); all build on MJX.
+BRAX_TASKS = ("reacher", "pusher", "humanoidstandup", "fast")
+BUILTIN_TASKS = (*PAPER_TASKS, "toy_balance", *BRAX_TASKS)
+PLAYGROUND = "playground/"
+PLAYGROUND_INSTALL = "pip install 'ppn_jax[playground]'"
+_LABEL = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_.-]*$")
+
+
+def check_name(name: str, own_env: bool = False) -> None:
+    """ConfigError unless `name` is a task this package can build (a Playground name's existence is checked when it
+    is built, since listing Playground's registry means importing it). own_env: the environment object comes with
+    the config, so `name` is only a label and must merely be a plain name."""
+    if own_env and _LABEL.match(name):
+        return
+    if name in BUILTIN_TASKS:
+        return
+    if name.startswith(PLAYGROUND) and _LABEL.match(name[len(PLAYGROUND):]):
+        return
+    raise ConfigError(f"task={name!r} is not accepted; expected one of {', '.join(BUILTIN_TASKS)}, or "
+                      f"{PLAYGROUND}NAME for a MuJoCo Playground environment (train.py --list_tasks lists them).")
+
+
+def slug(name: str) -> str:
+    """The task's name as a piece of a directory name ('playground/CheetahRun' -> 'playground-CheetahRun')."""
+    return name.replace("/", "-")
+
+
+def playground_families() -> dict[str, tuple[str, ...]] | None:
+    """MuJoCo Playground's environments by registry (None: the playground extra is not installed)."""
+    try:
+        from ppn_jax import quiet
+
+        with quiet.mjx_import():
+            from mujoco_playground import registry
+    except ImportError:
+        return None
+    return {"DM Control Suite": tuple(registry.dm_control_suite.ALL_ENVS),
+            "locomotion (needs MuJoCo Menagerie's models)": tuple(registry.locomotion.ALL_ENVS),
+            "manipulation (needs MuJoCo Menagerie's models)": tuple(registry.manipulation.ALL_ENVS)}
+
+
+def listing() -> str:
+    """What `train.py --list_tasks` prints: every name `--task` takes, by family."""
+
+    def names(items) -> list[str]:
+        return textwrap.wrap(" ".join(items), width=116, initial_indent="  ", subsequent_indent="  ")
+
+    lines = ["The paper's tasks (brax's MJX models; swimmer is brax's model stepped by MJX):", *names(PAPER_TASKS),
+             "More of brax's registry on MJX:", *names(BRAX_TASKS),
+             "A cheap pure-JAX task for smoke runs:", *names(["toy_balance"])]
+    families = playground_families()
+    if families is None:
+        return "\n".join([*lines, f"MuJoCo Playground ({PLAYGROUND}NAME): not installed; {PLAYGROUND_INSTALL}"])
+    for family, members in families.items():
+        lines += [f"MuJoCo Playground, {family}:", *names(PLAYGROUND + name for name in members)]
+    return "\n".join(lines)
+
+
+@functools.cache  # one object per task, so programs built from it (evaluate.run_seeds) are compiled once
+def make_env(name: str):
+    """The environment object of task `name` (accepted by `check_name`), with brax's `Env` interface; stateless,
+    so shared by every caller. ConfigError for a name that is not there."""
+    check_name(name)
+    if name.startswith(PLAYGROUND):
+        return _make_playground(name[len(PLAYGROUND):])
+    from ppn_jax import envs
+
+    if name == "toy_balance":
+        return envs.ToyBalance()
+    if name == "swimmer":
+        return envs.Swimmer()
+    from ppn_jax import quiet
+
+    with quiet.mjx_import():
+        from brax import envs as brax_envs
+    return brax_envs.get_environment(name, backend="mjx")
+
+
+def _make_playground(name: str):
+    from ppn_jax import envs, quiet
+
+    try:
+        with quiet.mjx_import():
+            from mujoco_playground import registry
+    except ImportError:
+        raise ConfigError(f"task={PLAYGROUND + name!r} needs MuJoCo Playground: {PLAYGROUND_INSTALL}.") from None
+    if name not in registry.ALL_ENVS:
+        raise ConfigError(f"task={PLAYGROUND + name!r} is not accepted; MuJoCo Playground has no environment "
+                          f"{name!r} (train.py --list_tasks lists them).")
+    return envs.PlaygroundEnv(registry.load(name, config_overrides={"impl": "jax"}))
