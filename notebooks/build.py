@@ -1,27 +1,34 @@
-"""Writes the notebooks from the cell sources below (`python notebooks/build.py`), so they stay reviewable as code."""
+"""Writes the notebooks from the cell sources below, so they stay reviewable as code.
+
+`python notebooks/build.py` writes them without outputs; `--execute` also runs them top to bottom in the smoke
+setting (SMOKE=1) on this machine and keeps the outputs, so that they read well where they are shown unexecuted.
+"""
 
 import os
+import sys
 
 import nbformat
 from nbformat.v4 import new_code_cell, new_markdown_cell, new_notebook
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 
-INSTALL = '''# Install: from a checkout (this folder's parent), or on Colab from the repository named in PPN_JAX_REPO.
-import importlib.util, os, subprocess, sys
+INSTALL = '''# Install, unless ppn_jax is importable: from a checkout (this folder's parent), else (Colab) from the git
+# URL in PPN_JAX_REPO. On a GPU the cuda12 extra keeps a CUDA jax that satisfies our range (Colab's own) and
+# installs one otherwise. MUJOCO_GL=egl before anything imports mujoco: a headless machine draws through EGL.
+import importlib.util, os, shutil, subprocess, sys
+os.environ.setdefault("MUJOCO_GL", "egl")
 if importlib.util.find_spec("ppn_jax") is None:
+    extras = "analysis,render" + (",cuda12" if shutil.which("nvidia-smi") else "")
     if os.path.exists("../pyproject.toml"):
-        root = ".."
+        target = ["-e", f"..[{extras}]"]
+    elif os.environ.get("PPN_JAX_REPO"):
+        target = [f"ppn_jax[{extras}] @ git+{os.environ['PPN_JAX_REPO']}"]
     else:
-        repo = os.environ.get("PPN_JAX_REPO")
-        if not repo:
-            raise RuntimeError("set PPN_JAX_REPO to the git URL of ppn_jax, or run this notebook from a checkout")
-        subprocess.run(["git", "clone", "-q", repo, "ppn_jax_repo"], check=True)
-        root = "ppn_jax_repo"
-    subprocess.run([sys.executable, "-m", "pip", "install", "-q", "-e", root + "[analysis,render]"], check=True)
-    sys.path.insert(0, os.path.abspath(root))'''
+        sys.exit("Set PPN_JAX_REPO to ppn_jax's git URL (os.environ['PPN_JAX_REPO'] = '...') and run this cell again.")
+    subprocess.run([sys.executable, "-m", "pip", "install", "-q", *target], check=True)'''
 
-SMOKE = '''# SMOKE=1 shrinks everything to seconds (the toy task); otherwise a few minutes on a Colab GPU.
+SMOKE = '''# SMOKE=1 shrinks everything to seconds (the toy task); otherwise a few minutes on a Colab GPU (Runtime >
+# Change runtime type > GPU).
 import os
 SMOKE = os.environ.get("SMOKE") == "1"
 import jax
@@ -44,7 +51,7 @@ sizes = dict(num_envs=16, num_minibatches=4, episode_length=100, total_steps=16 
 runs_dir = tempfile.mkdtemp()
 summaries = {}
 for algo, extra in [("ppn", {"depth": 2}), ("ppo2", {})]:
-    config = Config(task=task, algo=algo, seeds=3, run_dir=runs_dir, run_name=algo, progress=False,
+    config = Config(task=task, algo=algo, seeds=3, run_dir=runs_dir, run_name=algo,
                     iterations_per_chunk=10, checkpoint_every=0, eval_episodes=5, **sizes, **extra)
     summaries[algo] = train_run(config)
     print(algo, "final return per seed:", summaries[algo]["final_return_by_seed"])'''),
@@ -81,17 +88,21 @@ for mode in ("mpc", "trajectory", "repeat"):
     per_seed = jax.vmap(functools.partial(mean_return, mode))(agents.params, agents.obs_stats, agents.log_std,
                                                               agents.obs_clip, keys)
     print(f"{mode:<10} return per seed: {np.round(np.asarray(per_seed), 1)}")'''),
-    new_markdown_cell("## Render an episode\n\nbrax's HTML viewer (needs an MJX task; the toy task has nothing to "
-                      "draw)."),
-    new_code_cell('''from IPython.display import HTML, display
-from ppn_jax.render import episode_states, render_html
+    new_markdown_cell("## Render an episode\n\nAn MP4 through MuJoCo's renderer, and brax's HTML viewer (an MJX "
+                      "task; the toy task has nothing to draw)."),
+    new_code_cell('''from IPython.display import HTML, Video, display
+from ppn_jax.render import episode_states, render_html, render_mp4
 
 if env.backend == "mjx":
     pick = lambda tree: jax.tree.map(lambda x: x[0], tree)
     states, length = jax.jit(lambda: episode_states(env, agents.network, pick(agents.params), pick(agents.obs_stats),
                                                     jax.random.PRNGKey(0),
                                                     episode_length=agents.config.episode_length))()
-    display(HTML(render_html(env, jax.device_get(states), int(length))))
+    states = jax.device_get(states)
+    video = os.path.join(runs_dir, "episode.mp4")
+    render_mp4(env, states, int(length), video)
+    display(Video(video, embed=True, html_attributes="controls loop autoplay muted"))
+    display(HTML(render_html(env, states, int(length))))
 else:
     print("toy task: nothing to render")'''),
     new_markdown_cell("## Save, reload, resume\n\nEvery run keeps orbax checkpoints of its whole training state. "
@@ -145,16 +156,30 @@ for lr, row in zip(learning_rates, final, strict=True):
 
 
 NOTEBOOKS = {"quickstart.ipynb": quickstart, "seed_sweep.ipynb": seed_sweep}
+SAVED_OUTPUTS = ("*The outputs saved below come from a smoke execution on a CPU (`SMOKE=1`: the toy task, "
+                 "seconds); on a Colab GPU runtime the same cells train the real setting.*")
+METADATA = {"kernelspec": {"name": "python3", "display_name": "Python 3", "language": "python"},
+            "accelerator": "GPU", "colab": {"provenance": [], "gpuType": "T4"}}
 
 
-def write(folder: str = HERE) -> None:
-    for name, cells in NOTEBOOKS.items():
-        for i, cell in enumerate(cells):
-            cell["id"] = f"cell-{i}"  # stable ids, so a rebuild changes nothing
-        nb = new_notebook(cells=cells, metadata={"kernelspec": {"name": "python3", "display_name": "Python 3",
-                                                                "language": "python"}})
-        nbformat.write(nb, os.path.join(folder, name))
+def build(name: str):
+    cells = [NOTEBOOKS[name][0], new_markdown_cell(SAVED_OUTPUTS), *NOTEBOOKS[name][1:]]
+    for i, cell in enumerate(cells):
+        cell["id"] = f"cell-{i}"  # stable ids, so a rebuild changes nothing
+    return new_notebook(cells=cells, metadata=METADATA)
+
+
+def write(folder: str = HERE, execute: bool = False) -> None:
+    for name in NOTEBOOKS:
+        notebook = build(name)
+        if execute:
+            from nbclient import NotebookClient
+
+            os.environ["SMOKE"] = "1"
+            NotebookClient(notebook, timeout=600, kernel_name="python3",
+                           resources={"metadata": {"path": HERE}}).execute()
+        nbformat.write(notebook, os.path.join(folder, name))
 
 
 if __name__ == "__main__":
-    write()
+    write(execute="--execute" in sys.argv[1:])

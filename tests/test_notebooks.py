@@ -19,13 +19,16 @@ def test_notebook_runs_in_smoke_size(name, monkeypatch):
     assert "devices:" in outputs
 
 
-def test_notebooks_are_built_from_build_py(tmp_path):
+def test_notebooks_are_built_from_build_py():
     import importlib.util
 
     spec = importlib.util.spec_from_file_location("build", os.path.join(NOTEBOOKS, "build.py"))
     build = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(build)
-    build.write(str(tmp_path))
     for name in build.NOTEBOOKS:
-        with open(os.path.join(NOTEBOOKS, name)) as committed, open(tmp_path / name) as built:
-            assert committed.read() == built.read(), "run python notebooks/build.py and commit the notebooks"
+        committed = nbformat.read(os.path.join(NOTEBOOKS, name), as_version=4)
+        built = build.build(name)
+        assert committed.metadata == built.metadata
+        assert [(c.cell_type, c.source) for c in committed.cells] == [(c.cell_type, c.source) for c in built.cells], \
+            "run python notebooks/build.py --execute and commit the notebooks"
+        assert any(cell.get("outputs") for cell in committed.cells), "commit the notebooks with their outputs"
