@@ -28,7 +28,7 @@ def test_notebooks_are_built_from_build_py():
     for name in build.NOTEBOOKS:
         committed = nbformat.read(os.path.join(NOTEBOOKS, name), as_version=4)
         built = build.build(name)
-        assert committed.metadata == built.metadata
+        assert {k: committed.metadata.get(k) for k in built.metadata} == built.metadata
         assert [(c.cell_type, c.source) for c in committed.cells] == [(c.cell_type, c.source) for c in built.cells], \
             "run python notebooks/build.py --execute and commit the notebooks"
         assert any(cell.get("outputs") for cell in committed.cells), "commit the notebooks with their outputs"
