@@ -22,7 +22,7 @@ import jax
 import numpy as np
 import orbax.checkpoint as ocp
 
-from ppn_jax import quiet
+from ppn_jax import parallel, quiet
 from ppn_jax.config import Config, to_dict
 from ppn_jax.rundir import RunDirError, describe_os_error
 
@@ -139,8 +139,8 @@ def _orbax_io() -> Iterator[None]:
 def checksums(flat: dict[str, Any]) -> dict[str, str]:
     """{name: SHA-256 of the array's dtype, shape and bytes} of a flattened state, as saved beside it."""
     out = {}
-    for name, leaf in flat.items():
-        array = np.ascontiguousarray(jax.device_get(leaf))
+    for name, leaf in parallel.to_host(flat).items():  # every process of a multi-process run gets the same
+        array = np.ascontiguousarray(leaf)
         digest = hashlib.sha256(f"{array.dtype.str}{array.shape}".encode())
         digest.update(array.tobytes())
         out[name] = digest.hexdigest()
@@ -281,7 +281,7 @@ def check_compatible(meta: dict[str, Any], config: Config, obs_size: int, action
 def restore_flat(run_dir: str, iteration: int) -> dict[str, Any]:
     """A checkpoint's state as saved ({path name: array}, see `flatten`) on this process's first device, whatever
     devices it was saved from, without knowing its structure."""
-    device = jax.sharding.SingleDeviceSharding(jax.devices()[0])
+    device = jax.sharding.SingleDeviceSharding(jax.local_devices()[0])
 
     def read(manager):
         saved = manager.item_metadata(iteration)["state"]

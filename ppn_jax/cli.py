@@ -13,7 +13,7 @@ import argparse
 import json
 import os
 import sys
-from typing import NoReturn
+from typing import NamedTuple, NoReturn
 
 from ppn_jax.config import (
     FIELDS,
@@ -27,6 +27,7 @@ from ppn_jax.config import (
     optional,
     validate,
 )
+from ppn_jax.distributed import Placement, placement
 from ppn_jax.rundir import RunDirError, holds_run, resume_config
 from ppn_jax.runlog import CURVE_FILE, run_path, strict
 from ppn_jax.tasks import listing
@@ -43,6 +44,12 @@ def build_parser() -> argparse.ArgumentParser:
                         help="Continue a run from its newest checkpoint (only a few fields may be overridden).")
     parser.add_argument("--list_tasks", action="store_true",
                         help="Print every name --task takes (brax's MJX tasks, MuJoCo Playground's) and exit.")
+    parser.add_argument("--coordinator", metavar="HOST:PORT",
+                        help="A multi-process run: process 0's address, which every process is given (with "
+                        "--num_processes and --process_id; python -m ppn_jax.launch sets them on one machine).")
+    parser.add_argument("--num_processes", metavar="INT", type=int, help="A multi-process run: how many processes.")
+    parser.add_argument("--process_id", metavar="INT", type=int, help="A multi-process run: this process's id, "
+                        "0 to num_processes - 1; process 0 writes the run directory.")
     parser.add_argument("--overwrite", action="store_true",
                         help="Replace what the run directory holds with this new run (without it, a new run refuses "
                         "a directory that holds one).")
@@ -85,10 +92,21 @@ def join_values(argv: list[str]) -> list[str]:
     return out
 
 
-def parse(argv: list[str] | None = None) -> tuple[Config, str | None, bool]:
-    """(validated config, run directory to resume or None, whether to overwrite the run directory)."""
+class Command(NamedTuple):
+    config: Config  # validated
+    resume_dir: str | None  # the run directory to resume, or None for a new run
+    overwrite: bool  # whether a new run may replace what its directory holds
+    placement: Placement | None  # this process's place in a multi-process run, None for one process
+
+
+def parse(argv: list[str] | None = None) -> Command:
+    """The command line, checked: ConfigError or RunDirError with one sentence."""
     argv = sys.argv[1:] if argv is None else argv
     args = vars(build_parser().parse_args(join_values(argv)))
+    try:
+        where = placement(args.pop("coordinator", None), args.pop("num_processes", None), args.pop("process_id", None))
+    except ValueError as e:
+        raise ConfigError(str(e)) from None
     config_file = args.pop("config", None)
     resume_dir = args.pop("resume", None)
     overwrite = args.pop("overwrite", False)
@@ -98,7 +116,7 @@ def parse(argv: list[str] | None = None) -> tuple[Config, str | None, bool]:
             raise ConfigError("--config cannot be combined with --resume; the run's own config.yaml is used.")
         if overwrite:
             raise ConfigError("--overwrite cannot be combined with --resume, which continues the run it names.")
-        return validate(resume_config(resume_dir, overrides)), resume_dir, False
+        return Command(validate(resume_config(resume_dir, overrides)), resume_dir, False, where)
     config = validate((load_yaml(config_file) if config_file else Config()).replace(**overrides))
     if config.run_name is not None and not overwrite:  # before JAX loads; training claims the directory for good
         path = run_path(config)
@@ -107,7 +125,7 @@ def parse(argv: list[str] | None = None) -> tuple[Config, str | None, bool]:
         if holds_run(path):
             raise RunDirError(f"run directory {path} already holds a run; resume it with --resume {path}, replace "
                               "it with --overwrite, or choose another --run_name.")
-    return config, None, overwrite
+    return Command(config, None, overwrite, where)
 
 
 def exit_with(code: int) -> NoReturn:
@@ -130,10 +148,17 @@ def main(argv: list[str] | None = None) -> int:
         print(listing())
         return 0
     try:
-        config, resume_dir, overwrite = parse(argv)
+        config, resume_dir, overwrite, where = parse(argv)
     except (ConfigError, RunDirError) as e:
         print(f"error: {e}", file=sys.stderr)
         return 2
+    from ppn_jax.distributed import is_primary, lost_peer, start
+
+    if where is not None:  # gloo prints from native code to stdout: that goes to stderr, the JSON line stays
+        sys.stdout.flush()
+        sys.stdout = os.fdopen(os.dup(1), "w", buffering=1)
+        os.dup2(2, 1)
+    start(where)  # before anything asks JAX for its devices
     from ppn_jax.checkpoint import CheckpointError, quiet_logs
     from ppn_jax.parallel import gpu_unused
     from ppn_jax.runner import NonFiniteError, RunInterrupted, WriteFailed, train_run
@@ -164,11 +189,18 @@ def main(argv: list[str] | None = None) -> int:
         print(f"error: {e}", file=sys.stderr)
         return 1
     except RunInterrupted as e:
-        print(e, file=sys.stderr)
+        if is_primary():
+            print(e, file=sys.stderr)
         return 0
-    print(closing_lines(config, summary), file=sys.stderr)
-    keys = ("run_dir", "mean_return", "std_return", "eval_mean_return", "eval_std_return", "train_s")
-    print(json.dumps(strict({k: summary.get(k) for k in keys})))
+    except Exception as e:
+        if lost_peer(e) is None:
+            raise
+        print(f"error: {lost_peer(e)}", file=sys.stderr)
+        return 1
+    if is_primary():
+        print(closing_lines(config, summary), file=sys.stderr)
+        keys = ("run_dir", "mean_return", "std_return", "eval_mean_return", "eval_std_return", "train_s")
+        print(json.dumps(strict({k: summary.get(k) for k in keys})))
     return 0
 
 

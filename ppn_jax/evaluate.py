@@ -21,7 +21,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from ppn_jax import core, distribution, envs, normalize, tasks
+from ppn_jax import core, distribution, envs, normalize, parallel, tasks
 from ppn_jax.networks import Network, act, observe
 
 MODES = ("mpc", "trajectory", "repeat")
@@ -138,7 +138,7 @@ def run_seeds(env, net: Network, params, obs_stats, log_std, obs_clip, keys, **e
     if episode_options.get("mode", "mpc") == "mpc":
         episode_options["depth"] = 1  # mpc plans one step at any depth: one program for all of them
     program = _seeds_program(env, net, tuple(sorted(episode_options.items())))
-    return jax.device_get(program(params, obs_stats, log_std, obs_clip, keys))
+    return parallel.to_host(program(params, obs_stats, log_std, obs_clip, keys))
 
 
 @functools.cache

@@ -100,7 +100,7 @@ class Lock:
     """The exclusive lock of one run directory, held until `release` (or the process's end)."""
 
     def __init__(self, path: str, created: bool = False):
-        self.path, self.created = path, created
+        self.path, self.created, self.elsewhere = path, created, False
         try:
             self._fd = os.open(path, os.O_RDONLY | os.O_DIRECTORY)
         except OSError as e:
@@ -112,6 +112,14 @@ class Lock:
             raise RunDirError(f"run directory {path} is in use by another training process; wait for it to end, "
                               "or choose another --run_name.") from None
 
+    @classmethod
+    def held_elsewhere(cls, path: str) -> Lock:
+        """A directory that process 0 of this multi-process run holds and tidies: here release and abandon do
+        nothing."""
+        lock = cls.__new__(cls)
+        lock.path, lock.created, lock.elsewhere, lock._fd = path, False, True, None
+        return lock
+
     def release(self) -> None:
         if self._fd is not None:
             os.close(self._fd)  # closing the descriptor drops the flock
@@ -120,6 +128,8 @@ class Lock:
     def abandon(self, discard: bool = False) -> None:
         """Release, first removing what was written since the claim when `discard` (a new run's directory, which
         held no run); the directory itself goes too if this claim created it."""
+        if self.elsewhere:
+            return
         if discard:
             with contextlib.suppress(OSError):
                 _clear(self.path)

@@ -17,7 +17,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from ppn_jax import analysis, checkpoint, parallel, rundir, runlog
+from ppn_jax import analysis, checkpoint, distributed, parallel, rundir, runlog
 from ppn_jax.config import Config, ConfigError, save_yaml
 from ppn_jax.program import hyperparams
 from ppn_jax.trainer import Trainer, make_train
@@ -56,7 +56,7 @@ class _StopOnSignal:
 
     def _handle(self, signum, _frame):
         self.signal_name = signal.Signals(signum).name
-        print(f"\n{self.signal_name} received: finishing the current chunk, then saving.", file=sys.stderr)
+        _say(f"\n{self.signal_name} received: finishing the current chunk, then saving.")
 
     def __exit__(self, *exc):
         for s, handler in self._previous.items():
@@ -124,9 +124,36 @@ def use_compilation_cache(folder: str) -> None:
     jax.config.update("jax_compilation_cache_dir", os.path.expanduser(folder))
 
 
+def _say(message: str) -> None:
+    """A line of the run's log on stderr (process 0 alone speaks for a multi-process run)."""
+    if distributed.is_primary():
+        print(message, file=sys.stderr)
+
+
 def _claim(configs: list[Config], resume_dirs: list[str | None], overwrite: bool) -> list[rundir.Lock]:
     """Lock every run's directory for this process: new runs' (refusing one that holds a run unless `overwrite`),
-    resumed runs' as they are. On failure the locks taken are given up and nothing is left behind."""
+    resumed runs' as they are. On failure the locks taken are given up and nothing is left behind.
+
+    In a multi-process run process 0 claims the directories and tells the others their paths (or its error), so
+    that every process trains into the same directories and only one holds them."""
+    if jax.process_count() > 1:
+        if distributed.is_primary():
+            try:
+                locks = _claim_here(configs, resume_dirs, overwrite)
+                answer = "\0".join(["ok", *(lock.path for lock in locks)])
+            except rundir.RunDirError as e:
+                answer = f"error\0{e}"
+            shared = distributed.broadcast_text(answer)
+        else:
+            shared = distributed.broadcast_text("")
+        status, *rest = shared.split("\0")
+        if status == "error":
+            raise rundir.RunDirError(rest[0])
+        return locks if distributed.is_primary() else [rundir.Lock.held_elsewhere(path) for path in rest]
+    return _claim_here(configs, resume_dirs, overwrite)
+
+
+def _claim_here(configs: list[Config], resume_dirs: list[str | None], overwrite: bool) -> list[rundir.Lock]:
     locks: list[rundir.Lock] = []
     try:
         for config, resume_dir in zip(configs, resume_dirs, strict=True):
@@ -181,13 +208,18 @@ def _start_states(trainer: Trainer, configs: list[Config], resume_dirs: list[str
 
 
 def _prepare_dirs(configs: list[Config], resume_dirs: list[str | None], dirs: list[str], iteration: int) -> None:
-    """Write each run's config.yaml; a resumed run's metrics lose the rows after its checkpoint."""
+    """Write each run's config.yaml; a resumed run's metrics lose the rows after its checkpoint (process 0; the
+    others wait for it)."""
+    if not distributed.is_primary():
+        distributed.barrier("run directories prepared")
+        return
     for config, resume_dir, run_dir in zip(configs, resume_dirs, dirs, strict=True):
         with rundir.writing(f"the run directory {run_dir}"):
             if resume_dir is not None:
                 runlog.truncate_metrics(run_dir, iteration)
-                print(f"resuming {run_dir} at iteration {iteration}", file=sys.stderr)
+                _say(f"resuming {run_dir} at iteration {iteration}")
             save_yaml(config, os.path.join(run_dir, rundir.CONFIG_FILE))
+    distributed.barrier("run directories prepared")
 
 
 def train_runs(configs: list[Config], resume_dirs: list[str | None] | None = None,
@@ -234,14 +266,13 @@ def _train(trainer: Trainer, configs: list[Config], run_dirs: list[str], layout,
     num_agents = sum(c.seeds for c in configs)
     state = parallel.place(layout, _stack(states))
     bounds = np.cumsum([0] + [c.seeds for c in configs])
-    print(f"run director{'y' if len(configs) == 1 else 'ies'} {', '.join(run_dirs)}; {layout.describe()}",
-          file=sys.stderr)
-    print(f"compiling the training program ({num_agents} agents; tens of seconds on a CPU, a minute or two for a "
-          "large MJX task)", file=sys.stderr)
+    _say(f"run director{'y' if len(configs) == 1 else 'ies'} {', '.join(run_dirs)}; {layout.describe()}")
+    _say(f"compiling the training program ({num_agents} agents; tens of seconds on a CPU, a minute or two for a "
+         "large MJX task)")
     chunk = parallel.compile_chunk(layout, jax.vmap(trainer.train_chunk), state)
     compile_s = time.time() - start
-    print(f"compiled in {compile_s:.1f}s; {lead.num_iterations} iterations of {lead.batch_size} steps "
-          f"x {num_agents} agents", file=sys.stderr)
+    _say(f"compiled in {compile_s:.1f}s; {lead.num_iterations} iterations of {lead.batch_size} steps "
+         f"x {num_agents} agents")
 
     sizes = (trainer.obs_size, trainer.action_size)
     members = []
@@ -253,9 +284,8 @@ def _train(trainer: Trainer, configs: list[Config], run_dirs: list[str], layout,
         saved = time.time()
         for m in members:
             m.saver.save(iteration, m.take(state), checkpoint.describe(m.config, *sizes, iteration))
-        print(f"checkpoint {iteration} saved in {time.time() - saved:.2f}s "
-              f"({sum(checkpoint.size_bytes(m.run_dir, iteration) for m in members) / 2**20:.1f} MiB)",
-              file=sys.stderr)
+        _say(f"checkpoint {iteration} saved in {time.time() - saved:.2f}s "
+             f"({sum(checkpoint.size_bytes(m.run_dir, iteration) for m in members) / 2**20:.1f} MiB)")
 
     def interrupted(iteration: int) -> RunInterrupted:
         return RunInterrupted(stop.signal_name, iteration, [m.run_dir for m in members])
@@ -291,6 +321,8 @@ def _train(trainer: Trainer, configs: list[Config], run_dirs: list[str], layout,
             last = iteration == lead.num_iterations
             if deadline is not None and time.time() > deadline and not stop.signal_name:
                 stop.signal_name = "the deadline"
+            if distributed.any_process(bool(stop.signal_name)) and not stop.signal_name:
+                stop.signal_name = "another process's stop"  # every process saves the same iteration
             if last or stop.signal_name or (lead.checkpoint_every and iteration % lead.checkpoint_every == 0):
                 save(iteration)
             steps = iteration * lead.batch_size

@@ -186,7 +186,7 @@ def test_values_that_would_fail_later_are_refused_first(tmp_path, capsys, args, 
 
 
 def test_negative_numbers_in_any_notation_are_values():
-    config, _, _ = cli.parse(["--init_log_std", "-5e-1", "--alpha_h=1e-2"])
+    config = cli.parse(["--init_log_std", "-5e-1", "--alpha_h=1e-2"]).config
     assert config.init_log_std == -0.5 and config.alpha_h == 0.01
 
 

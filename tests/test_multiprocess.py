@@ -1,0 +1,141 @@
+"""One run over two processes (two forced CPU devices each, gloo collectives on loopback): the same per-seed
+results as one process, checkpoints that move between process counts, one writer, and no hang when a peer dies."""
+
+import os
+import pathlib
+import signal
+import subprocess
+import sys
+import time
+
+import numpy as np
+import pytest
+
+from ppn_jax import checkpoint, runlog
+from ppn_jax.launch import free_port
+
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+RUN = ["--task", "toy_balance", "--num_envs", "16", "--num_minibatches", "4", "--episode_length", "100",
+       "--total_steps", str(16 * 32 * 12), "--seeds", "4", "--iterations_per_chunk", "1", "--checkpoint_every", "2",
+       "--eval_episodes", "2", "--progress", "false"]
+FOUR_DEVICES = {"XLA_FLAGS": "--xla_force_host_platform_device_count=4", "JAX_PLATFORMS": "cpu"}
+
+
+def one_process(*args):
+    return subprocess.Popen([sys.executable, "train.py", *args], cwd=ROOT, env={**os.environ, **FOUR_DEVICES},
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+
+
+def launched(*args, env=None):
+    return subprocess.Popen([sys.executable, "-m", "ppn_jax.launch", "--processes", "2", "--devices_per_process", "2",
+                             "--", "train.py", *args], cwd=ROOT, env={**os.environ, **(env or {})},
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+
+
+def finish(proc, timeout=300):
+    out, err = proc.communicate(timeout=timeout)
+    assert proc.returncode == 0, err[-3000:]
+    return out, err
+
+
+def wait_for_rows(run_dir, rows=4):
+    """Until the run has written `rows` metric rows (it is training)."""
+    metrics = pathlib.Path(run_dir, "metrics.jsonl")
+    deadline = time.time() + 300
+    while not (metrics.exists() and metrics.read_text().count("\n") >= rows) and time.time() < deadline:
+        time.sleep(0.05)
+
+
+def cut_after_first_rows(proc, run_dir):
+    """SIGTERM once the run has written metrics; it saves a checkpoint and exits 0."""
+    wait_for_rows(run_dir)
+    proc.send_signal(signal.SIGTERM)
+    finish(proc)
+    assert not os.path.exists(os.path.join(run_dir, "summary.json"))  # really interrupted
+    return checkpoint.saved_iterations(run_dir)[-1]
+
+
+def returns(run_dir):
+    rows = runlog.read_metrics(os.path.join(run_dir, "metrics.jsonl"))
+    return [(r["iteration"], r["seed"], r["episode_return"], r["loss"]) for r in rows]
+
+
+@pytest.fixture(scope="module")
+def reference(tmp_path_factory):
+    """The uninterrupted one-process run (seeds over four devices: each seed's one-device result)."""
+    folder = tmp_path_factory.mktemp("reference")
+    finish(one_process(*RUN, "--run_dir", str(folder), "--run_name", "ref"))
+    return str(folder / "ref")
+
+
+def test_two_processes_match_one_write_once_and_resume_in_one(reference, tmp_path):
+    run = str(tmp_path / "two")
+    # started by hand with the command's flags, as on a cluster; process 1 with another umask, so its files show
+    coordinator = f"127.0.0.1:{free_port()}"
+    env = {**os.environ, "XLA_FLAGS": "--xla_force_host_platform_device_count=2", "JAX_PLATFORMS": "cpu"}
+    procs = [subprocess.Popen([sys.executable, "train.py", *RUN, "--run_dir", str(tmp_path), "--run_name", "two",
+                               "--coordinator", coordinator, "--num_processes", "2", "--process_id", str(i)],
+                              cwd=ROOT, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                              preexec_fn=lambda m=umask: os.umask(m))
+             for i, umask in ((0, 0o022), (1, 0o077))]
+    wait_for_rows(run)
+    for proc in procs:
+        proc.send_signal(signal.SIGTERM)
+    (_, err0), (out1, _) = finish(procs[0]), finish(procs[1])
+    assert "Resume with" in err0 and out1 == ""
+    stopped_at = checkpoint.saved_iterations(run)[-1]
+    assert 0 < stopped_at < 12
+    for dirpath, _, files in os.walk(run):
+        if os.path.relpath(dirpath, run).split(os.sep)[0] == "checkpoints":
+            continue  # orbax's multi-process save: every process writes its shards
+        for name in files:
+            assert os.stat(os.path.join(dirpath, name)).st_mode & 0o044, f"{name} was written by process 1"
+    # the rest in one process: the run continues as the uninterrupted one
+    finish(one_process("--resume", run))
+    assert returns(run) == returns(reference)
+
+
+def test_one_process_run_resumes_in_two(reference, tmp_path):
+    run = str(tmp_path / "one")
+    cut_after_first_rows(one_process(*RUN, "--run_dir", str(tmp_path), "--run_name", "one"), run)
+    out, err = finish(launched("--resume", run))
+    assert out.count("\n") == 1 and '"run_dir"' in out  # process 0's JSON line only
+    assert returns(run) == returns(reference)
+
+
+def test_envs_over_two_processes_match_within_float_rounding_and_all_reduce(reference, tmp_path):
+    dump = tmp_path / "hlo"
+    finish(launched(*RUN, "--parallel", "envs", "--run_dir", str(tmp_path), "--run_name", "envs",
+                    env={"XLA_FLAGS": f"--xla_dump_to={dump} --xla_dump_hlo_as_text"}))
+    ours, theirs = returns(str(tmp_path / "envs")), returns(reference)
+    assert [r[:2] for r in ours] == [r[:2] for r in theirs]
+    np.testing.assert_allclose([r[3] for r in ours], [r[3] for r in theirs], rtol=2e-3, atol=2e-3)
+    assert any("all-reduce" in f.read_text() for f in dump.glob("*after_optimizations.txt"))
+
+
+def test_a_killed_peer_ends_the_run_with_one_sentence_and_it_resumes(tmp_path):
+    run = str(tmp_path / "killed")
+    proc = launched(*RUN, "--total_steps", str(16 * 32 * 40), "--run_dir", str(tmp_path), "--run_name", "killed")
+    wait_for_rows(run, rows=4 * 3)  # past the checkpoint of iteration 2
+    os.kill(_child_with_process_id(proc.pid, 1), signal.SIGKILL)
+    killed = time.time()
+    _, err = proc.communicate(timeout=120)
+    assert time.time() - killed < 30 and proc.returncode == 1
+    assert "error: process 1 of 2 exited with code -9; stopping the others" in err
+    assert "Traceback" not in err
+    finish(one_process("--resume", run))
+    assert os.path.exists(os.path.join(run, "summary.json"))
+
+
+def _child_with_process_id(parent: int, process_id: int) -> int:
+    for pid in filter(str.isdigit, os.listdir("/proc")):
+        try:
+            with open(f"/proc/{pid}/stat") as f:
+                ppid = int(f.read().rsplit(")", 1)[1].split()[1])
+            with open(f"/proc/{pid}/environ", "rb") as f:
+                env = f.read().split(b"\0")
+        except OSError:
+            continue
+        if ppid == parent and f"JAX_PROCESS_ID={process_id}".encode() in env:
+            return int(pid)
+    raise AssertionError(f"no child of {parent} with JAX_PROCESS_ID={process_id}")
