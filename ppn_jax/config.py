@@ -66,8 +66,9 @@ class Config:
     """Everything a run needs. Defaults are the paper's (OpenAI baselines PPO2 on MuJoCo) unless noted."""
 
     # --- task and algorithm -------------------------------------------------------------------------------
-    task: str = _field("inverted_pendulum", "static", f"Environment: one of {', '.join(tasks.BUILTIN_TASKS)}, or "
-                       "playground/NAME (MuJoCo Playground); --list_tasks lists them all.", metavar="NAME")
+    task: str = _field("inverted_pendulum", "static", "Environment: one of "
+                       f"{', '.join(tasks.BUILTIN_TASKS + tasks.GYM_TASKS)}, or playground/NAME (MuJoCo Playground); "
+                       "--list_tasks lists them all.", metavar="NAME")
     algo: str = _field(
         "ppn", "variant", "Algorithm: 'ppn' or 'ppo2' (PPN with alpha_r=0, d_pi=1, d_v=0).", choices=ALGOS
     )

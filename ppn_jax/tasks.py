@@ -34,6 +34,11 @@ PAPER_TASKS = (
 # brax's registry beyond the paper's tasks (`brax.envs._envs`, checked by the tests); all build on MJX.
 BRAX_TASKS = ("reacher", "pusher", "humanoidstandup", "fast")
 BUILTIN_TASKS = (*PAPER_TASKS, "toy_balance", *BRAX_TASKS)
+# Gymnasium's MuJoCo -v4 tasks on MJX (`gym_tasks.py`, which the tests keep equal to this list)
+GYM = "gym/"
+GYM_TASKS = tuple(GYM + name for name in ("Hopper-v4", "Walker2d-v4", "HalfCheetah-v4", "Swimmer-v4",
+                                          "InvertedPendulum-v4", "InvertedDoublePendulum-v4", "Ant-v4"))
+GYM_INSTALL = "pip install 'ppn_jax[gym]'"
 PLAYGROUND = "playground/"
 PLAYGROUND_INSTALL = "pip install 'ppn_jax[playground]'"
 _LABEL = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_.-]*$")
@@ -45,12 +50,12 @@ def check_name(name: str, own_env: bool = False) -> None:
     the config, so `name` is only a label and must merely be a plain name."""
     if own_env and _LABEL.match(name):
         return
-    if name in BUILTIN_TASKS:
+    if name in BUILTIN_TASKS or name in GYM_TASKS:
         return
     if name.startswith(PLAYGROUND) and _LABEL.match(name[len(PLAYGROUND):]):
         return
-    raise ConfigError(f"task={name!r} is not accepted; expected one of {', '.join(BUILTIN_TASKS)}, or "
-                      f"{PLAYGROUND}NAME for a MuJoCo Playground environment (train.py --list_tasks lists them).")
+    raise ConfigError(f"task={name!r} is not accepted; expected one of {', '.join(BUILTIN_TASKS + GYM_TASKS)}, "
+                      f"or {PLAYGROUND}NAME for a MuJoCo Playground environment (train.py --list_tasks lists them).")
 
 
 def slug(name: str) -> str:
@@ -80,7 +85,8 @@ def listing() -> str:
 
     lines = ["The paper's tasks (brax's MJX models; swimmer is brax's model stepped by MJX):", *names(PAPER_TASKS),
              "More of brax's registry on MJX:", *names(BRAX_TASKS),
-             "A cheap pure-JAX task for smoke runs:", *names(["toy_balance"])]
+             "A cheap pure-JAX task for smoke runs:", *names(["toy_balance"]),
+             f"Gymnasium's MuJoCo -v4 tasks on MJX, Gymnasium's own models ({GYM_INSTALL}):", *names(GYM_TASKS)]
     families = playground_families()
     if families is None:
         return "\n".join([*lines, f"MuJoCo Playground ({PLAYGROUND}NAME): not installed; {PLAYGROUND_INSTALL}"])
@@ -96,6 +102,14 @@ def make_env(name: str):
     check_name(name)
     if name.startswith(PLAYGROUND):
         return _make_playground(name[len(PLAYGROUND):])
+    if name.startswith(GYM):
+        import importlib.util
+
+        if importlib.util.find_spec("gymnasium") is None:
+            raise ConfigError(f"task={name!r} loads Gymnasium's model files: {GYM_INSTALL}.")
+        from ppn_jax import gym_tasks
+
+        return gym_tasks.GymTask(name[len(GYM):])
     from ppn_jax import envs
 
     if name == "toy_balance":

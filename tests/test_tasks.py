@@ -36,7 +36,8 @@ def test_brax_tasks_are_brax_registry():
     assert set(tasks.BRAX_TASKS) | set(tasks.PAPER_TASKS) == set(brax_envs._envs)
 
 
-@pytest.mark.parametrize("task", ["reacher", "pusher", "humanoidstandup", "playground/CartpoleBalance"])
+@pytest.mark.parametrize("task", ["reacher", "pusher", "humanoidstandup", "playground/CartpoleBalance",
+                                  "gym/InvertedPendulum-v4"])
 def test_more_tasks_train_an_iteration(task):
     trainer = make_train(Config(task=task, **TINY))
     state, metrics = jax.jit(trainer.iteration)(trainer.init(jax.random.PRNGKey(0)))

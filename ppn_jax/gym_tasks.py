@@ -1,0 +1,196 @@
+"""Gymnasium's MuJoCo `-v4` tasks on MJX: `gym/Hopper-v4` and the others the paper ran (as their `-v2`).
+
+Each task loads Gymnasium's own model file from the installed `gymnasium` package (the `gym` extra) and steps it
+with `mujoco.mjx` with Gymnasium's frame skip. Observation, reward terms, healthy ranges, termination and reset
+noise follow `gymnasium/envs/mujoco/<task>_v4.py` with its default arguments; the 1000-step time limit is
+`episode_length`, as for every task. `tests/test_gym_tasks.py` checks them against Gymnasium's own environments,
+step by step from the same states and actions.
+
+The trainer's actions lie in [-1, 1]; each task maps them linearly onto its actuators' control range (Gymnasium's
+action space: [-3, 3] for InvertedPendulum, [-1, 1] for the others here), and its reward sees the mapped action, as
+Gymnasium's does.
+
+The `-v4` tasks differ from the paper's `-v2` in the simulator bindings (mujoco instead of mujoco-py) and in one
+default that touches learning: Ant-v4 leaves the contact forces out of the observation (27 values, not 111) and
+its reward without their cost, as Gymnasium's Ant-v4 does by default.
+"""
+
+from __future__ import annotations
+
+import os
+from collections.abc import Callable
+from typing import NamedTuple
+
+import jax
+import jax.numpy as jnp
+
+from ppn_jax import quiet
+
+with quiet.mjx_import():
+    import mujoco
+    from brax.envs.base import Env, State
+    from mujoco import mjx
+
+class Spec(NamedTuple):
+    """One task as Gymnasium's `<task>_v4.py` defines it (default arguments)."""
+
+    xml: str  # model file in gymnasium/envs/mujoco/assets
+    frame_skip: int
+    obs: Callable  # (model, data) -> observation [O]
+    reward: Callable  # (model, before, after, action, dt) -> (reward, terminated)
+    noise: float  # reset noise scale
+    normal_qvel: bool  # qvel noise standard normal x scale (else uniform like qpos)
+
+
+def _clip10(x):
+    return jnp.clip(x, -10.0, 10.0)
+
+
+def _x_velocity(before, after, dt):
+    return (after.qpos[0] - before.qpos[0]) / dt
+
+
+def _planar_walker(z_range, angle_range, clip_velocity=True):
+    """Hopper and Walker2d: forward velocity + 1 while healthy - 1e-3 |a|^2; healthy: z and angle in their open
+    ranges (and, for hopper, every state entry but the first two within +-100)."""
+
+    def reward(model, before, after, action, dt, state_range=None):
+        z, angle = after.qpos[1], after.qpos[2]
+        healthy = (z_range[0] < z) & (z < z_range[1]) & (angle_range[0] < angle) & (angle < angle_range[1])
+        if state_range is not None:
+            state = jnp.concatenate([after.qpos, after.qvel])[2:]
+            healthy &= jnp.all((state_range[0] < state) & (state < state_range[1]))
+        value = _x_velocity(before, after, dt) + 1.0 - 1e-3 * jnp.sum(jnp.square(action))
+        return value, ~healthy
+
+    return reward
+
+
+def _positions_velocities(skip: int, clip: bool):
+    def obs(model, data):
+        velocity = _clip10(data.qvel) if clip else data.qvel
+        return jnp.concatenate([data.qpos[skip:], velocity])
+
+    return obs
+
+
+def _hopper_reward(model, before, after, action, dt):
+    return _planar_walker((0.7, jnp.inf), (-0.2, 0.2))(model, before, after, action, dt, state_range=(-100.0, 100.0))
+
+
+def _cheetah_reward(model, before, after, action, dt):
+    return _x_velocity(before, after, dt) - 0.1 * jnp.sum(jnp.square(action)), jnp.array(False)
+
+
+def _swimmer_reward(model, before, after, action, dt):
+    return _x_velocity(before, after, dt) - 1e-4 * jnp.sum(jnp.square(action)), jnp.array(False)
+
+
+def _pendulum_obs(model, data):
+    return jnp.concatenate([data.qpos, data.qvel])
+
+
+def _pendulum_reward(model, before, after, action, dt):
+    obs = _pendulum_obs(model, after)
+    return jnp.array(1.0), ~jnp.all(jnp.isfinite(obs)) | (jnp.abs(obs[1]) > 0.2)
+
+
+def _double_pendulum_obs(model, data):
+    return jnp.concatenate([data.qpos[:1], jnp.sin(data.qpos[1:]), jnp.cos(data.qpos[1:]), _clip10(data.qvel),
+                            _clip10(data.qfrc_constraint)])
+
+
+def _double_pendulum_reward(model, before, after, action, dt):
+    x, _, y = after.site_xpos[0]
+    v1, v2 = after.qvel[1], after.qvel[2]
+    value = 10.0 - (0.01 * x**2 + (y - 2.0) ** 2) - (1e-3 * v1**2 + 5e-3 * v2**2)
+    return value, y <= 1.0
+
+
+def _ant_reward(model, before, after, action, dt):
+    torso = 1  # body "torso"
+    x_velocity = (after.xpos[torso, 0] - before.xpos[torso, 0]) / dt
+    state = jnp.concatenate([after.qpos, after.qvel])
+    healthy = jnp.all(jnp.isfinite(state)) & (after.qpos[2] >= 0.2) & (after.qpos[2] <= 1.0)
+    return x_velocity + 1.0 - 0.5 * jnp.sum(jnp.square(action)), ~healthy
+
+
+SPECS = {
+    "Hopper-v4": Spec("hopper.xml", 4, _positions_velocities(1, clip=True), _hopper_reward, 5e-3, False),
+    "Walker2d-v4": Spec("walker2d.xml", 4, _positions_velocities(1, clip=True),
+                        _planar_walker((0.8, 2.0), (-1.0, 1.0)), 5e-3, False),
+    "HalfCheetah-v4": Spec("half_cheetah.xml", 5, _positions_velocities(1, clip=False), _cheetah_reward, 0.1, True),
+    "Swimmer-v4": Spec("swimmer.xml", 4, _positions_velocities(2, clip=False), _swimmer_reward, 0.1, False),
+    "InvertedPendulum-v4": Spec("inverted_pendulum.xml", 2, _pendulum_obs, _pendulum_reward, 0.01, False),
+    "InvertedDoublePendulum-v4": Spec("inverted_double_pendulum.xml", 5, _double_pendulum_obs,
+                                      _double_pendulum_reward, 0.1, True),
+    "Ant-v4": Spec("ant.xml", 5, _positions_velocities(2, clip=False), _ant_reward, 0.1, True),
+}
+NAMES = tuple(SPECS)
+
+
+def model_path(xml: str) -> str:
+    """Gymnasium's own model file, found without importing gymnasium."""
+    import importlib.util
+
+    return os.path.join(importlib.util.find_spec("gymnasium").submodule_search_locations[0], "envs", "mujoco",
+                        "assets", xml)
+
+
+class GymTask(Env):
+    """A Gymnasium MuJoCo task stepped by MJX; the state's `pipeline_state` is the MJX data."""
+
+    def __init__(self, name: str):
+        self.name, self.spec = name, SPECS[name]
+        self.mj_model = mujoco.MjModel.from_xml_path(model_path(self.spec.xml))
+        self.model = mjx.put_model(self.mj_model)
+        self.dt = float(self.mj_model.opt.timestep) * self.spec.frame_skip
+        self._qpos0, self._qvel0 = jnp.asarray(self.mj_model.qpos0), jnp.zeros(self.mj_model.nv)
+        low, high = self.mj_model.actuator_ctrlrange.T
+        self._ctrl_mid, self._ctrl_half = jnp.asarray((high + low) / 2), jnp.asarray((high - low) / 2)
+
+    def control(self, action: jax.Array) -> jax.Array:
+        """The control that the trainer's action in [-1, 1] stands for (Gymnasium's action)."""
+        return self._ctrl_mid + self._ctrl_half * action
+
+    def physics(self, qpos: jax.Array, qvel: jax.Array) -> mjx.Data:
+        """The MJX data at (qpos, qvel), with everything derived from them computed (as Gymnasium's set_state).
+        MJX's forward pass writes back normalised quaternions; Gymnasium's keeps qpos as it was set (MuJoCo
+        normalises when it integrates), so the first observation keeps it too."""
+        data = mjx.make_data(self.model).replace(qpos=qpos, qvel=qvel)
+        return mjx.forward(self.model, data).replace(qpos=qpos)
+
+    def reset(self, rng: jax.Array) -> State:
+        key_q, key_v = jax.random.split(rng)
+        scale, nq, nv = self.spec.noise, self.mj_model.nq, self.mj_model.nv
+        qpos = self._qpos0 + jax.random.uniform(key_q, (nq,), minval=-scale, maxval=scale)
+        if self.spec.normal_qvel:
+            qvel = self._qvel0 + scale * jax.random.normal(key_v, (nv,))
+        else:
+            qvel = self._qvel0 + jax.random.uniform(key_v, (nv,), minval=-scale, maxval=scale)
+        data = self.physics(qpos, qvel)
+        zero = jnp.zeros(())
+        return State(pipeline_state=data, obs=self.spec.obs(self.model, data), reward=zero, done=zero, metrics={},
+                     info={})
+
+    def step(self, state: State, action: jax.Array) -> State:
+        before = state.pipeline_state
+        ctrl = self.control(action)
+        data = jax.lax.fori_loop(0, self.spec.frame_skip, lambda _, d: mjx.step(self.model, d),
+                                 before.replace(ctrl=ctrl))
+        reward, terminated = self.spec.reward(self.model, before, data, ctrl, self.dt)
+        return state.replace(pipeline_state=data, obs=self.spec.obs(self.model, data),
+                             reward=reward.astype(jnp.float32), done=terminated.astype(jnp.float32))
+
+    @property
+    def observation_size(self) -> int:
+        return jax.eval_shape(self.reset, jax.random.PRNGKey(0)).obs.shape[-1]
+
+    @property
+    def action_size(self) -> int:
+        return self.mj_model.nu
+
+    @property
+    def backend(self) -> str:
+        return "mjx"
+
