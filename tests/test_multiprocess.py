@@ -73,11 +73,11 @@ def test_two_processes_match_one_write_once_and_resume_in_one(reference, tmp_pat
     # started by hand with the command's flags, as on a cluster; process 1 with another umask, so its files show
     coordinator = f"127.0.0.1:{free_port()}"
     env = {**os.environ, "XLA_FLAGS": "--xla_force_host_platform_device_count=2", "JAX_PLATFORMS": "cpu"}
-    procs = [subprocess.Popen([sys.executable, "train.py", *RUN, "--run_dir", str(tmp_path), "--run_name", "two",
-                               "--coordinator", coordinator, "--num_processes", "2", "--process_id", str(i)],
-                              cwd=ROOT, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-                              preexec_fn=lambda m=umask: os.umask(m))
-             for i, umask in ((0, 0o022), (1, 0o077))]
+    command = [sys.executable, "train.py", *RUN, "--run_dir", str(tmp_path), "--run_name", "two",
+               "--coordinator", coordinator, "--num_processes", "2", "--process_id"]
+    procs = [subprocess.Popen(["sh", "-c", f'umask {umask} && exec "$@"', "sh", *command, str(i)], cwd=ROOT, env=env,
+                              stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+             for i, umask in ((0, "022"), (1, "077"))]
     wait_for_rows(run)
     for proc in procs:
         proc.send_signal(signal.SIGTERM)
