@@ -24,7 +24,7 @@ from typing import NamedTuple
 import jax
 import jax.numpy as jnp
 
-from ppn_jax import quiet
+from ppn_jax import envs, quiet
 
 with quiet.mjx_import():
     import mujoco
@@ -50,11 +50,11 @@ def _x_velocity(before, after, dt):
     return (after.qpos[0] - before.qpos[0]) / dt
 
 
-def _planar_walker(z_range, angle_range, clip_velocity=True):
+def _planar_walker(z_range, angle_range, state_range=None):
     """Hopper and Walker2d: forward velocity + 1 while healthy - 1e-3 |a|^2; healthy: z and angle in their open
-    ranges (and, for hopper, every state entry but the first two within +-100)."""
+    ranges (and, for hopper, every state entry but the first two within `state_range`)."""
 
-    def reward(model, before, after, action, dt, state_range=None):
+    def reward(model, before, after, action, dt):
         z, angle = after.qpos[1], after.qpos[2]
         healthy = (z_range[0] < z) & (z < z_range[1]) & (angle_range[0] < angle) & (angle < angle_range[1])
         if state_range is not None:
@@ -72,10 +72,6 @@ def _positions_velocities(skip: int, clip: bool):
         return jnp.concatenate([data.qpos[skip:], velocity])
 
     return obs
-
-
-def _hopper_reward(model, before, after, action, dt):
-    return _planar_walker((0.7, jnp.inf), (-0.2, 0.2))(model, before, after, action, dt, state_range=(-100.0, 100.0))
 
 
 def _cheetah_reward(model, before, after, action, dt):
@@ -116,7 +112,8 @@ def _ant_reward(model, before, after, action, dt):
 
 
 SPECS = {
-    "Hopper-v4": Spec("hopper.xml", 4, _positions_velocities(1, clip=True), _hopper_reward, 5e-3, False),
+    "Hopper-v4": Spec("hopper.xml", 4, _positions_velocities(1, clip=True),
+                      _planar_walker((0.7, jnp.inf), (-0.2, 0.2), state_range=(-100.0, 100.0)), 5e-3, False),
     "Walker2d-v4": Spec("walker2d.xml", 4, _positions_velocities(1, clip=True),
                         _planar_walker((0.8, 2.0), (-1.0, 1.0)), 5e-3, False),
     "HalfCheetah-v4": Spec("half_cheetah.xml", 5, _positions_velocities(1, clip=False), _cheetah_reward, 0.1, True),
@@ -184,7 +181,7 @@ class GymTask(Env):
 
     @property
     def observation_size(self) -> int:
-        return jax.eval_shape(self.reset, jax.random.PRNGKey(0)).obs.shape[-1]
+        return envs.observation_size(self)
 
     @property
     def action_size(self) -> int:

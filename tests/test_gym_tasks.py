@@ -41,7 +41,6 @@ def test_each_step_agrees_with_gymnasium(name):
 
     ref.reset(seed=0)
     rng = np.random.default_rng(0)
-    terminations = 0
     for k in range(STEPS):
         qpos, qvel = ref.data.qpos.copy(), ref.data.qvel.copy()
         action = rng.uniform(-1.0, 1.0, ours.action_size).astype(np.float32)
@@ -54,7 +53,6 @@ def test_each_step_agrees_with_gymnasium(name):
         assert abs(float(after.reward) - reward) < reward_tol * (1.0 + abs(reward)), (name, k)
         assert bool(after.done) == terminated, (name, k)
         if terminated:  # go on from a fresh reset, so every task is checked for STEPS steps
-            terminations += 1
             ref.reset(seed=k + 1)
     assert ours.observation_size == ref.observation_space.shape[0]
     assert ours.action_size == ref.action_space.shape[0]
