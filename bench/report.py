@@ -1,4 +1,5 @@
-"""docs/benchmarks.md from bench/results/*.json (written by bench/throughput.py) and the words of bench/report.yaml.
+"""docs/benchmarks.md from bench/results/*.json (written by bench/throughput.py and bench/gym_tasks.py) and the
+words of bench/report.yaml.
 
 Every figure is read from a result file or computed from one: env steps per second, their ratios against the raw
 simulator, our PPO2 and brax's PPO of the same run, and where a step's time goes (microseconds per env step of each
@@ -32,6 +33,10 @@ def variants(result: dict) -> list[tuple[str, str, float | None]]:
         rows.append((f"ppn d={depth}, depth rollout as a loop", f"ppn_d{depth}_scanned", sps))
     rows.append(("brax PPO (one seed)", "brax_ppo_total_run", result.get("brax_ppo_sps")))
     return [row for row in rows if row[2] is not None]
+
+
+def _count(x) -> str:
+    return f"{x:,.0f}" if x else ""
 
 
 def _ratio(a, b) -> str:
@@ -78,6 +83,40 @@ def heading(result: dict) -> str:
             f"minibatches, {result['epochs']} epochs; jax {result['jax_version']})")
 
 
+def _versions(result: dict) -> str:
+    return ", ".join(f"{name} {version}" for name, version in (result.get("versions") or {}).items())
+
+
+def gym_speed(result: dict) -> tuple[str, list[str]]:
+    """(heading, table) of the gym/ tasks' speed: env steps per second of each variant and of brax's port."""
+    sps = result["sps"]
+    names = list(dict.fromkeys(key.split(":")[0] for key in sps))
+    variants = list(dict.fromkeys(key.split(":")[1] for key in sps if not key.endswith(":brax")))
+    title = (f"## {result['device_kind']}: gym/ tasks' raw speed ({result['num_envs']} envs, {result['steps']} env "
+             f"steps per call; {_versions(result)})")
+    header = [*variants, "brax's port", *(f"{v} / port" for v in variants)]
+    out = ["| task | " + " | ".join(header) + " |", "| --- |" + " ---: |" * (2 * len(variants) + 1)]
+    for name in names:  # a run cut short leaves cells empty
+        port = sps.get(f"{name}:brax")
+        cells = [_count(sps.get(f"{name}:{v}")) for v in variants] + [_count(port)]
+        cells += [_ratio(sps.get(f"{name}:{v}"), port) for v in variants]
+        out.append(f"| {name} | " + " | ".join(cells) + " |")
+    return title, out + [""]
+
+
+def gym_agreement(result: dict) -> tuple[str, list[str]]:
+    """(heading, table) of how far each gym/ task and variant lands from Gymnasium's own environment."""
+    title = f"## gym/ tasks against Gymnasium ({result['device_kind']}; {_versions(result)})"
+    out = ["| task | variant | obs error, re-synced | reward error, re-synced | termination disagrees | "
+           "free-running: parts at step |", "| --- | --- | ---: | ---: | ---: | ---: |"]
+    for key, row in result["agreement"].items():
+        name, variant = key.split(":")
+        parted = row["free_parted_at"] if row["free_parted_at"] is not None else f"none in {row['free_steps']}"
+        out.append(f"| {name} | {variant} | {row['obs_error']:.1e} | {row['reward_error']:.1e} | "
+                   f"{row['termination_mismatches']} of {row['steps']} | {parted} |")
+    return title, out + [""]
+
+
 def render(results_dir: str, words: dict) -> str:
     out = ["# Benchmarks", "", "Written by `python bench/report.py` from `bench/results/*.json`; its words come from "
            "`bench/report.yaml`, its numbers from the results alone.", ""]
@@ -86,7 +125,13 @@ def render(results_dir: str, words: dict) -> str:
         with open(path) as f:
             result = json.load(f)
         name = os.path.basename(path)
-        out += [heading(result), "", (words.get("runs") or {}).get(name, "").strip(), "", *table(result)]
+        said = (words.get("runs") or {}).get(name, "").strip()
+        gym_section = {"gym_speed": gym_speed, "gym_agreement": gym_agreement}.get(result.get("kind"))
+        if gym_section is not None:
+            title, rows = gym_section(result)
+            out += [title, "", said, "", *rows]
+            continue
+        out += [heading(result), "", said, "", *table(result)]
         split = time_split(result)
         if split:
             out += ["Where the time goes:", "", *split]

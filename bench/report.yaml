@@ -19,7 +19,26 @@ method: |
   run only. `--no_brax`, `--depths`, `--num_envs`, `--seeds`, `--iterations`, `--calls` shrink a run (the test
   suite runs it on the toy task). The time split below each table comes from the variants' differences: one epoch
   against ten isolates the updates, the raw simulator the rollout's own work.
+  `bench/gym_tasks.py` measures the `gym/` tasks (Gymnasium's own models on MJX): `--measure speed`, the raw env
+  steps per second (each env step the task's whole frame skip, random actions, 960 envs as 15 seeds x 64) of
+  every task with its own options and with each named variant, beside brax's MJX port of the same task, all in
+  one process on one card; `--measure agreement`, how far each task and variant lands from Gymnasium's own CPU
+  environment. Errors there are relative: the largest |ours - Gymnasium| over the observation, divided by
+  1 + max |Gymnasium's observation|, and the reward's error divided by 1 + |reward|, over 50 steps each started
+  from Gymnasium's state ("re-synced"); "free-running" starts both from one reset state and feeds both the same
+  actions, and gives the first step at which the observations part by more than 1% of their scale ("none in N":
+  together until an episode ended at step N, or for all 200 steps).
+
+  ```bash
+  python bench/gym_tasks.py --measure speed        # on the GPU
+  python bench/gym_tasks.py --measure agreement    # needs gymnasium; any device
+  ```
 runs:
+  gym-agreement.json: |
+    `python bench/gym_tasks.py --measure agreement` on a CPU: MJX in float32 against MuJoCo in float64. Read each
+    variant against its task's first row: `newton4` leaves most tasks where they were (its iteration cap binds only
+    where several contacts meet), while `newton4_euler`, trading RK4 for Euler, moves every task whose model
+    integrates by RK4 (all but HalfCheetah) and parts its trajectories within a few steps.
   h100-ant-throughput.json: |
     `python bench/throughput.py --task ant --setting throughput --depths 2 10 --scanned_depths 2 10`. The file
     keeps the layout of a version whose default ran the depth rollout as a loop: `ppn_sps` holds the loop's figures

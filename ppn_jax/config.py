@@ -67,8 +67,9 @@ class Config:
 
     # --- task and algorithm -------------------------------------------------------------------------------
     task: str = _field("inverted_pendulum", "static", "Environment: one of "
-                       f"{', '.join(tasks.BUILTIN_TASKS + tasks.GYM_TASKS)}, or playground/NAME (MuJoCo Playground); "
-                       "--list_tasks lists them all.", metavar="NAME")
+                       f"{', '.join(tasks.BUILTIN_TASKS + tasks.GYM_TASKS)} (a gym/ task also as NAME:"
+                       f"{'|'.join(tasks.GYM_VARIANTS)}), or playground/NAME (MuJoCo Playground); --list_tasks lists "
+                       "them all.", metavar="NAME")
     algo: str = _field(
         "ppn", "variant", "Algorithm: 'ppn' or 'ppo2' (PPN with alpha_r=0, d_pi=1, d_v=0).", choices=ALGOS
     )

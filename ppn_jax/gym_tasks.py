@@ -7,12 +7,17 @@ noise follow `gymnasium/envs/mujoco/<task>_v4.py` with its default arguments; th
 step by step from the same states and actions.
 
 The trainer's actions lie in [-1, 1]; each task maps them linearly onto its actuators' control range (Gymnasium's
-action space: [-3, 3] for InvertedPendulum, [-1, 1] for the others here), and its reward sees the mapped action, as
-Gymnasium's does.
+action space: [-3, 3] for InvertedPendulum, [-0.4, 0.4] for Humanoid, [-1, 1] for the others), and its reward
+sees the mapped action, as Gymnasium's does.
 
-The `-v4` tasks differ from the paper's `-v2` in the simulator bindings (mujoco instead of mujoco-py) and in one
-default that touches learning: Ant-v4 leaves the contact forces out of the observation (27 values, not 111) and
-its reward without their cost, as Gymnasium's Ant-v4 does by default.
+`VARIANTS` are named changes of the simulator options that make a task cheaper to step on MJX (`gym/Ant-v4:newton4`);
+a task's plain name keeps its model's options.
+
+The `-v4` tasks differ from the paper's `-v2` in the simulator bindings (mujoco instead of mujoco-py) and in what
+touches learning: Ant-v4 leaves the contact forces out of the observation (27 values, not 111) and its reward
+without their cost, as Gymnasium's Ant-v4 does by default; Humanoid-v4's reward has no contact cost (-v2's charged
+5e-7 |cfrc_ext|^2, at most 10, though mujoco-py 2.0 left those forces at zero), while its observation carries the
+contact forces that Gymnasium computes after each step.
 """
 
 from __future__ import annotations
@@ -40,6 +45,7 @@ class Spec(NamedTuple):
     reward: Callable  # (model, before, after, action, dt) -> (reward, terminated)
     noise: float  # reset noise scale
     normal_qvel: bool  # qvel noise standard normal x scale (else uniform like qpos)
+    contact_forces: bool = False  # the observation reads cfrc_ext: computed after each step, as Gymnasium does
 
 
 def _clip10(x):
@@ -111,6 +117,21 @@ def _ant_reward(model, before, after, action, dt):
     return x_velocity + 1.0 - 0.5 * jnp.sum(jnp.square(action)), ~healthy
 
 
+def _mass_centre_x(model, data):
+    return jnp.sum(model.body_mass * data.xipos[:, 0]) / jnp.sum(model.body_mass)
+
+
+def _humanoid_obs(model, data):
+    return jnp.concatenate([data.qpos[2:], data.qvel, data.cinert.ravel(), data.cvel.ravel(), data.qfrc_actuator,
+                            data.cfrc_ext.ravel()])
+
+
+def _humanoid_reward(model, before, after, action, dt):
+    x_velocity = (_mass_centre_x(model, after) - _mass_centre_x(model, before)) / dt
+    healthy = (after.qpos[2] > 1.0) & (after.qpos[2] < 2.0)
+    return 1.25 * x_velocity + 5.0 - 0.1 * jnp.sum(jnp.square(action)), ~healthy
+
+
 SPECS = {
     "Hopper-v4": Spec("hopper.xml", 4, _positions_velocities(1, clip=True),
                       _planar_walker((0.7, jnp.inf), (-0.2, 0.2), state_range=(-100.0, 100.0)), 5e-3, False),
@@ -122,8 +143,27 @@ SPECS = {
     "InvertedDoublePendulum-v4": Spec("inverted_double_pendulum.xml", 5, _double_pendulum_obs,
                                       _double_pendulum_reward, 0.1, True),
     "Ant-v4": Spec("ant.xml", 5, _positions_velocities(2, clip=False), _ant_reward, 0.1, True),
+    "Humanoid-v4": Spec("humanoid.xml", 5, _humanoid_obs, _humanoid_reward, 1e-2, False, contact_forces=True),
 }
 NAMES = tuple(SPECS)
+
+
+class Variant(NamedTuple):
+    """A named change of the model's simulator options, for speed; the tests and `bench/gym_tasks.py` measure how
+    far each moves the dynamics from Gymnasium's."""
+
+    description: str
+    iterations: int  # the constraint solver's (Newton's method) iterations, at most
+    ls_iterations: int  # its line search's iterations, at most
+    euler: bool  # MuJoCo's semi-implicit Euler integrator in place of the model's (RK4 in all but HalfCheetah)
+
+
+VARIANTS = {
+    "newton4": Variant("Newton's method stopped after 4 iterations of at most 4 line-search steps, as brax's MJX "
+                       "ports stop theirs (the models ask for 100 and 50; humanoid for 50)", 4, 4, False),
+    "newton4_euler": Variant("newton4, and the semi-implicit Euler integrator of brax's ports in place of RK4 (one "
+                             "evaluation of the dynamics per timestep instead of four)", 4, 4, True),
+}
 
 
 def model_path(xml: str) -> str:
@@ -135,11 +175,24 @@ def model_path(xml: str) -> str:
 
 
 class GymTask(Env):
-    """A Gymnasium MuJoCo task stepped by MJX; the state's `pipeline_state` is the MJX data."""
+    """A Gymnasium MuJoCo task stepped by MJX; the state's `pipeline_state` is the MJX data.
 
-    def __init__(self, name: str):
-        self.name, self.spec = name, SPECS[name]
+    name: a key of SPECS; variant: None (the model's own options) or a key of VARIANTS. Humanoid's model asks for
+    the PGS solver, which MJX lacks: it solves the same constraint problem by Newton's method, with the model's 50
+    iterations.
+    """
+
+    def __init__(self, name: str, variant: str | None = None):
+        self.name, self.spec, self.variant = name, SPECS[name], variant
         self.mj_model = mujoco.MjModel.from_xml_path(model_path(self.spec.xml))
+        options = self.mj_model.opt
+        if options.solver == mujoco.mjtSolver.mjSOL_PGS:
+            options.solver = mujoco.mjtSolver.mjSOL_NEWTON
+        if variant is not None:
+            change = VARIANTS[variant]
+            options.iterations, options.ls_iterations = change.iterations, change.ls_iterations
+            if change.euler:
+                options.integrator = mujoco.mjtIntegrator.mjINT_EULER
         self.model = mjx.put_model(self.mj_model)
         self.dt = float(self.mj_model.opt.timestep) * self.spec.frame_skip
         self._qpos0, self._qvel0 = jnp.asarray(self.mj_model.qpos0), jnp.zeros(self.mj_model.nv)
@@ -157,7 +210,8 @@ class GymTask(Env):
         data = mjx.make_data(self.model).replace(qpos=qpos, qvel=qvel)
         return mjx.forward(self.model, data).replace(qpos=qpos)
 
-    def reset(self, rng: jax.Array) -> State:
+    def initial_qpos_qvel(self, rng: jax.Array) -> tuple[jax.Array, jax.Array]:
+        """Gymnasium's reset noise around the model's initial state: ([nq], [nv])."""
         key_q, key_v = jax.random.split(rng)
         scale, nq, nv = self.spec.noise, self.mj_model.nq, self.mj_model.nv
         qpos = self._qpos0 + jax.random.uniform(key_q, (nq,), minval=-scale, maxval=scale)
@@ -165,7 +219,10 @@ class GymTask(Env):
             qvel = self._qvel0 + scale * jax.random.normal(key_v, (nv,))
         else:
             qvel = self._qvel0 + jax.random.uniform(key_v, (nv,), minval=-scale, maxval=scale)
-        data = self.physics(qpos, qvel)
+        return qpos, qvel
+
+    def reset(self, rng: jax.Array) -> State:
+        data = self.physics(*self.initial_qpos_qvel(rng))
         zero = jnp.zeros(())
         return State(pipeline_state=data, obs=self.spec.obs(self.model, data), reward=zero, done=zero, metrics={},
                      info={})
@@ -175,6 +232,8 @@ class GymTask(Env):
         ctrl = self.control(action)
         data = jax.lax.fori_loop(0, self.spec.frame_skip, lambda _, d: mjx.step(self.model, d),
                                  before.replace(ctrl=ctrl))
+        if self.spec.contact_forces:  # MuJoCo leaves cfrc_ext unset unless a sensor needs it
+            data = mjx.rne_postconstraint(self.model, data)
         reward, terminated = self.spec.reward(self.model, before, data, ctrl, self.dt)
         return state.replace(pipeline_state=data, obs=self.spec.obs(self.model, data),
                              reward=reward.astype(jnp.float32), done=terminated.astype(jnp.float32))

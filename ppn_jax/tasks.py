@@ -37,7 +37,10 @@ BUILTIN_TASKS = (*PAPER_TASKS, "toy_balance", *BRAX_TASKS)
 # Gymnasium's MuJoCo -v4 tasks on MJX (`gym_tasks.py`, which the tests keep equal to this list)
 GYM = "gym/"
 GYM_TASKS = tuple(GYM + name for name in ("Hopper-v4", "Walker2d-v4", "HalfCheetah-v4", "Swimmer-v4",
-                                          "InvertedPendulum-v4", "InvertedDoublePendulum-v4", "Ant-v4"))
+                                          "InvertedPendulum-v4", "InvertedDoublePendulum-v4", "Ant-v4",
+                                          "Humanoid-v4"))
+# Named changes of a gym/ task's simulator options (`gym_tasks.VARIANTS` says what each does): `gym/Ant-v4:newton4`
+GYM_VARIANTS = ("newton4", "newton4_euler")
 GYM_INSTALL = "pip install 'ppn_jax[gym]'"
 PLAYGROUND = "playground/"
 PLAYGROUND_INSTALL = "pip install 'ppn_jax[playground]'"
@@ -52,15 +55,19 @@ def check_name(name: str, own_env: bool = False) -> None:
         return
     if name in BUILTIN_TASKS or name in GYM_TASKS:
         return
+    base, _, variant = name.partition(":")
+    if base in GYM_TASKS and variant in GYM_VARIANTS:
+        return
     if name.startswith(PLAYGROUND) and _LABEL.match(name[len(PLAYGROUND):]):
         return
     raise ConfigError(f"task={name!r} is not accepted; expected one of {', '.join(BUILTIN_TASKS + GYM_TASKS)}, "
-                      f"or {PLAYGROUND}NAME for a MuJoCo Playground environment (train.py --list_tasks lists them).")
+                      f"each gym/ task with :{' or :'.join(GYM_VARIANTS)} after it, or {PLAYGROUND}NAME for a MuJoCo "
+                      "Playground environment (train.py --list_tasks lists them).")
 
 
 def slug(name: str) -> str:
     """The task's name as a piece of a directory name ('playground/CheetahRun' -> 'playground-CheetahRun')."""
-    return name.replace("/", "-")
+    return name.replace("/", "-").replace(":", "-")
 
 
 def playground_families() -> dict[str, tuple[str, ...]] | None:
@@ -86,7 +93,9 @@ def listing() -> str:
     lines = ["The paper's tasks (brax's MJX models; swimmer is brax's model stepped by MJX):", *names(PAPER_TASKS),
              "More of brax's registry on MJX:", *names(BRAX_TASKS),
              "A cheap pure-JAX task for smoke runs:", *names(["toy_balance"]),
-             f"Gymnasium's MuJoCo -v4 tasks on MJX, Gymnasium's own models ({GYM_INSTALL}):", *names(GYM_TASKS)]
+             f"Gymnasium's MuJoCo -v4 tasks on MJX, Gymnasium's own models ({GYM_INSTALL}):", *names(GYM_TASKS),
+             f"  each also as NAME:VARIANT with cheaper solver settings, VARIANT one of {', '.join(GYM_VARIANTS)} "
+             "(docs/guide.md says what they change)"]
     families = playground_families()
     if families is None:
         return "\n".join([*lines, f"MuJoCo Playground ({PLAYGROUND}NAME): not installed; {PLAYGROUND_INSTALL}"])
@@ -109,7 +118,8 @@ def make_env(name: str):
             raise ConfigError(f"task={name!r} loads Gymnasium's model files: {GYM_INSTALL}.")
         from ppn_jax import gym_tasks
 
-        return gym_tasks.GymTask(name[len(GYM):])
+        base, _, variant = name[len(GYM):].partition(":")
+        return gym_tasks.GymTask(base, variant or None)
     from ppn_jax import envs
 
     if name == "toy_balance":

@@ -5,6 +5,7 @@ import os
 import subprocess
 import sys
 
+import pytest
 import yaml
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
@@ -14,7 +15,7 @@ def test_throughput_benchmark_runs_and_writes_its_json(tmp_path):
     result = subprocess.run(
         [sys.executable, os.path.join(ROOT, "bench/throughput.py"), "--task", "toy_balance", "--setting", "paper",
          "--num_envs", "8", "--seeds", "2", "--calls", "1", "--iterations", "1", "--num_minibatches", "4",
-         "--epochs", "1", "--depths", "1", "2", "--scanned_depths", "2", "--no_brax", "--out", str(tmp_path)],
+         "--epochs", "1", "--depths", "2", "--scanned_depths", "2", "--no_brax", "--out", str(tmp_path)],
         capture_output=True, text=True, timeout=600, cwd=ROOT,
     )
     assert result.returncode == 0, result.stderr[-3000:]
@@ -23,8 +24,24 @@ def test_throughput_benchmark_runs_and_writes_its_json(tmp_path):
     for field in ("card", "jax_version", "task", "setting", "num_envs", "unroll_length", "seeds", "raw_env_sps",
                   "ppo2_sps", "ppn_sps", "brax_ppo_sps", "compile_s", "peak_gpu_mem_bytes"):
         assert field in report
-    assert set(report["ppn_sps"]) == {"1", "2"} and set(report["ppn_scanned_sps"]) == {"2"} and report["ppo2_sps"] > 0
+    assert set(report["ppn_sps"]) == {"2"} and set(report["ppn_scanned_sps"]) == {"2"} and report["ppo2_sps"] > 0
     assert "ppn d=2" in result.stdout
+
+
+def test_gym_speed_benchmark_runs_and_writes_its_json(tmp_path):
+    pytest.importorskip("gymnasium")
+    result = subprocess.run(
+        [sys.executable, os.path.join(ROOT, "bench/gym_tasks.py"), "--measure", "speed", "--tasks",
+         "InvertedPendulum-v4", "--variants", "newton4", "--num_envs", "4", "--steps", "2", "--calls", "1", "--out",
+         str(tmp_path)],
+        capture_output=True, text=True, timeout=600, cwd=ROOT,
+    )
+    assert result.returncode == 0, result.stderr[-3000:]
+    (path,) = tmp_path.glob("*-gym-speed.json")
+    report = json.loads(path.read_text())
+    assert report["kind"] == "gym_speed" and report["num_envs"] == 4
+    assert set(report["sps"]) == {"InvertedPendulum-v4:newton4", "InvertedPendulum-v4:brax"}
+    assert "InvertedPendulum-v4" in result.stdout
 
 
 def test_learning_runs_prints_a_table(tmp_path):

@@ -5,7 +5,8 @@ Each step starts both simulators from Gymnasium's state (MJX in float32, MuJoCo 
 checks the task's definitions and one step of integration, not how far two chaotic trajectories drift apart. Without
 contacts one step agrees to float32 rounding (relative error about 1e-6 of the observation's scale). With many
 contacts (ant's four feet) MJX's constraint solver in float32 lands elsewhere than MuJoCo's in float64 on some
-steps, by up to about 10% of a velocity: the tolerance there says so.
+steps, by up to about 10% of a velocity: the tolerance there says so. Humanoid's model asks for the PGS solver,
+which MJX lacks; Newton's method solves the same problem, a little apart where the body touches the floor.
 """
 
 import numpy as np
@@ -19,7 +20,10 @@ from ppn_jax import gym_tasks, tasks  # noqa: E402
 
 STEPS = 50
 # largest |ours - Gymnasium| / (1 + max |Gymnasium's observation|), and largest |reward difference|, per task
-TOLERANCE = {"Ant-v4": (0.2, 0.2)}
+# Humanoid: on contact steps MJX's Newton's method stands in for MuJoCo's PGS (about 3e-5 apart measured)
+TOLERANCE = {"Ant-v4": (0.2, 0.2), "Humanoid-v4": (1e-3, 1e-3),
+             # the solver stopped after 4 iterations: 1.6e-3 measured (bench/gym_tasks.py --measure agreement)
+             "Walker2d-v4:newton4": (1e-2, 1e-3)}
 SMOOTH = (1e-4, 1e-4)
 
 
@@ -27,9 +31,10 @@ def test_the_task_list_is_gym_tasks_own():
     assert tuple(tasks.GYM + name for name in gym_tasks.NAMES) == tasks.GYM_TASKS
 
 
-@pytest.mark.parametrize("name", gym_tasks.NAMES)
+@pytest.mark.parametrize("name", [*gym_tasks.NAMES, "Walker2d-v4:newton4"])
 def test_each_step_agrees_with_gymnasium(name):
-    ours, ref = gym_tasks.GymTask(name), gym.make(name).unwrapped
+    task, _, variant = name.partition(":")
+    ours, ref = gym_tasks.GymTask(task, variant or None), gym.make(task).unwrapped
     obs_tol, reward_tol = TOLERANCE.get(name, SMOOTH)
 
     @jax.jit

@@ -36,14 +36,41 @@ def test_brax_tasks_are_brax_registry():
     assert set(tasks.BRAX_TASKS) | set(tasks.PAPER_TASKS) == set(brax_envs._envs)
 
 
-@pytest.mark.parametrize("task", ["reacher", "pusher", "humanoidstandup", "playground/CartpoleBalance",
-                                  "gym/InvertedPendulum-v4"])
-def test_more_tasks_train_an_iteration(task):
-    trainer = make_train(Config(task=task, **TINY))
+def test_a_playground_task_trains_an_iteration():
+    trainer = make_train(Config(task="playground/CartpoleBalance", **TINY))
     state, metrics = jax.jit(trainer.iteration)(trainer.init(jax.random.PRNGKey(0)))
     assert all(bool(jnp.all(jnp.isfinite(x))) for x in jax.tree.leaves(metrics.loss))
     assert state.rollout.env_state.obs.shape == (4, trainer.obs_size)
-    assert trainer.action_size == {"reacher": 2, "pusher": 7, "humanoidstandup": 17}.get(task, 1)
+    assert trainer.action_size == 1
+
+
+@pytest.mark.parametrize("task", ["reacher", "pusher", "humanoidstandup", "gym/InvertedPendulum-v4",
+                                  "gym/Humanoid-v4:newton4_euler"])
+def test_more_tasks_trace_an_iteration(task):
+    """brax's own tasks and the gym/ tasks build a training iteration. Traced, not compiled: what runs is brax's
+    code and the env layer, which test_envs.py and test_command.py run on other MJX tasks, and the gym/ models,
+    which test_gym_tasks.py steps."""
+    trainer = make_train(Config(task=task, **TINY))
+    state = jax.eval_shape(trainer.init, jax.random.PRNGKey(0))
+    after, metrics = jax.eval_shape(trainer.iteration, state)
+    assert after.rollout.env_state.obs.shape == (4, trainer.obs_size) and metrics.loss.total.shape == ()
+    assert trainer.action_size == {"reacher": 2, "pusher": 7, "gym/InvertedPendulum-v4": 1}.get(task, 17)
+
+
+def test_gym_variants_are_named_and_change_only_the_solver_options():
+    pytest.importorskip("gymnasium")
+    from ppn_jax import gym_tasks
+
+    assert tuple(gym_tasks.VARIANTS) == tasks.GYM_VARIANTS
+    tasks.check_name("gym/Ant-v4:newton4")
+    for bad in ("gym/Ant-v4:fast", "gym/Ant-v4:", "hopper:newton4"):
+        with pytest.raises(ConfigError, match="is not accepted"):
+            tasks.check_name(bad)
+    assert tasks.slug("gym/Ant-v4:newton4") == "gym-Ant-v4-newton4"
+    plain, fast = tasks.make_env("gym/Hopper-v4"), tasks.make_env("gym/Hopper-v4:newton4_euler")
+    assert (plain.mj_model.opt.iterations, plain.mj_model.opt.integrator) == (100, 1)  # RK4
+    assert (fast.mj_model.opt.iterations, fast.mj_model.opt.ls_iterations, fast.mj_model.opt.integrator) == (4, 4, 0)
+    assert plain.mj_model.opt.timestep == fast.mj_model.opt.timestep and plain.spec == fast.spec
 
 
 def test_unknown_playground_name_and_missing_extra(monkeypatch):

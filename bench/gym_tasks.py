@@ -1,0 +1,202 @@
+"""Gymnasium's MuJoCo tasks on MJX (`gym/...`), their cheaper variants, and brax's MJX ports of the same tasks.
+
+--measure speed: env steps per second of every task, every variant and brax's port, in one process on one card:
+  random actions in [-1, 1] for `--num_envs` envs, each env step the task's full frame skip, `--steps` steps in one
+  `lax.scan`, timed after a warm-up call. All programs compile first, concurrently. Writes
+  <out>/<card>-gym-speed.json.
+--measure agreement (needs gymnasium): for every task and variant, against Gymnasium's own CPU environment,
+  * re-synced: the largest relative observation error and reward error over `--steps` steps, each step started
+    from Gymnasium's state (as tests/test_gym_tasks.py checks), and how many steps disagree on termination;
+  * free-running: from one reset state and one action sequence, the first step at which the two trajectories'
+    observations part by more than 1% of the observation's scale (none: they agree until either episode ends or
+    `--free_steps`).
+  Writes <out>/gym-agreement.json (MJX in float32 on the default device, MuJoCo in float64).
+Usage (GPU):  python bench/gym_tasks.py --measure speed
+Usage (CPU):  python bench/gym_tasks.py --measure agreement
+Smoke:        python bench/gym_tasks.py --measure speed --tasks InvertedPendulum-v4 --num_envs 4 --steps 2 --out /tmp/b
+"""
+
+from __future__ import annotations
+
+import argparse
+import concurrent.futures
+import contextlib
+import functools
+import json
+import os
+import sys
+import time
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+sys.path.insert(0, ROOT)
+
+from throughput import card_name, compile_variant, steady_seconds  # noqa: E402
+
+from ppn_jax import envs, gym_tasks, tasks  # noqa: E402
+
+# brax's MJX port of each task (swimmer: brax's model, stepped on MJX by ppn_jax)
+BRAX_PORT = {"Hopper-v4": "hopper", "Walker2d-v4": "walker2d", "HalfCheetah-v4": "halfcheetah", "Ant-v4": "ant",
+             "Humanoid-v4": "humanoid", "Swimmer-v4": "swimmer", "InvertedPendulum-v4": "inverted_pendulum",
+             "InvertedDoublePendulum-v4": "inverted_double_pendulum"}
+FAITHFUL = "faithful"  # the row of a task's own options
+PART = 1e-2  # free-running trajectories part where the observation error exceeds this share of its scale
+
+
+def versions() -> dict:
+    """The installed versions of the packages behind the figures."""
+    from importlib import metadata
+
+    found = {}
+    for name in ("jax", "mujoco", "mujoco-mjx", "brax", "gymnasium"):
+        with contextlib.suppress(metadata.PackageNotFoundError):
+            found[name] = metadata.version(name)
+    return found
+
+
+def task_env(name: str, variant: str):
+    return gym_tasks.GymTask(name, None if variant == FAITHFUL else variant)
+
+
+def random_steps(env, num_envs: int, steps: int):
+    """(function, argument) of `steps` vectorised env steps with random actions from reset states."""
+    state = envs.reset(env, jax.random.PRNGKey(0), num_envs).inner
+
+    def run(state):
+        def one_step(state, key):
+            action = jax.random.uniform(key, (num_envs, env.action_size), minval=-1.0, maxval=1.0)
+            return jax.vmap(env.step)(state, action), None
+
+        state, _ = jax.lax.scan(one_step, state, jax.random.split(jax.random.PRNGKey(1), steps))
+        return state.obs
+
+    return run, state
+
+
+def measure_speed(names, variants, args, path: str) -> dict:
+    """Compile every program, then time each in turn, writing `path` after each (a run cut short keeps what it
+    measured)."""
+    builds = {}
+    for name in names:
+        for variant in variants:
+            builds[f"{name}:{variant}"] = functools.partial(random_steps, task_env(name, variant), args.num_envs,
+                                                            args.steps)
+        builds[f"{name}:brax"] = functools.partial(random_steps, tasks.make_env(BRAX_PORT[name]), args.num_envs,
+                                                   args.steps)
+    start = time.time()
+    with concurrent.futures.ThreadPoolExecutor(len(builds)) as pool:
+        compiled = dict(zip(builds, pool.map(compile_variant, builds.values()), strict=True))
+    result = {"kind": "gym_speed", "card": card_name(), "device_kind": jax.devices()[0].device_kind,
+              "jax_version": jax.__version__, "versions": versions(), "num_envs": args.num_envs, "steps": args.steps,
+              "compile_wall_s": time.time() - start, "sps": {}, "compile_s": {}}
+    for key, (fn, arg, compile_s) in compiled.items():
+        result["sps"][key] = args.num_envs * args.steps / steady_seconds(fn, arg, args.calls)
+        result["compile_s"][key] = compile_s
+        print(f"{key}: {result['sps'][key]:.0f} env steps/s", file=sys.stderr, flush=True)
+        with open(path, "w") as f:
+            json.dump(result, f, indent=2)
+    return result
+
+
+def agreement(name: str, variant: str, steps: int, free_steps: int) -> dict:
+    import gymnasium as gym
+
+    ours, ref = task_env(name, variant), gym.make(name).unwrapped
+
+    def state_at(qpos, qvel):  # Gymnasium's state, with everything derived from it
+        data = ours.physics(qpos, qvel)
+        return gym_tasks.State(pipeline_state=data, obs=ours.spec.obs(ours.model, data), reward=jnp.zeros(()),
+                               done=jnp.zeros(()), metrics={}, info={})
+
+    state_at, step = jax.jit(state_at), jax.jit(ours.step)
+
+    def gymnasium_state():
+        return state_at(jnp.asarray(ref.data.qpos, jnp.float32), jnp.asarray(ref.data.qvel, jnp.float32))
+
+    def compare(after, obs, reward):
+        return (float(np.abs(np.asarray(after.obs) - obs).max() / (1.0 + np.abs(obs).max())),
+                abs(float(after.reward) - reward) / (1.0 + abs(reward)))
+
+    rng = np.random.default_rng(0)
+    ref.reset(seed=0)
+    obs_error = reward_error = 0.0
+    termination_mismatches = 0
+    for k in range(steps):
+        action = rng.uniform(-1.0, 1.0, ours.action_size).astype(np.float32)
+        after = step(gymnasium_state(), action)
+        obs, reward, terminated, _, _ = ref.step(np.asarray(ours.control(jnp.asarray(action)), np.float64))
+        errors = compare(after, obs, reward)
+        obs_error, reward_error = max(obs_error, errors[0]), max(reward_error, errors[1])
+        termination_mismatches += bool(after.done) != terminated
+        if terminated:
+            ref.reset(seed=k + 1)
+
+    ref.reset(seed=0)
+    state = gymnasium_state()
+    parted, ended = None, free_steps
+    for k in range(free_steps):
+        action = rng.uniform(-1.0, 1.0, ours.action_size).astype(np.float32)
+        state = step(state, action)
+        obs, reward, terminated, _, _ = ref.step(np.asarray(ours.control(jnp.asarray(action)), np.float64))
+        if compare(state, obs, reward)[0] > PART:
+            parted = k + 1
+            break
+        if terminated or bool(state.done):
+            ended = k + 1
+            break
+    return {"obs_error": obs_error, "reward_error": reward_error, "termination_mismatches": termination_mismatches,
+            "steps": steps, "free_parted_at": parted, "free_steps": ended if parted is None else None}
+
+
+def main() -> int:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--measure", choices=("speed", "agreement"), required=True)
+    parser.add_argument("--tasks", nargs="+", default=list(gym_tasks.NAMES))
+    parser.add_argument("--variants", nargs="+", default=[FAITHFUL, *gym_tasks.VARIANTS])
+    parser.add_argument("--num_envs", type=int, default=960, help="speed: envs stepped together (15 seeds x 64)")
+    parser.add_argument("--steps", type=int, default=50,
+                        help="speed: env steps per timed call; agreement: re-synced steps")
+    parser.add_argument("--calls", type=int, default=2, help="speed: timed calls per program")
+    parser.add_argument("--free_steps", type=int, default=200, help="agreement: longest free-running comparison")
+    parser.add_argument("--out", default=os.path.join(ROOT, "bench", "results"))
+    args = parser.parse_args()
+    unknown = [v for v in args.variants if v != FAITHFUL and v not in gym_tasks.VARIANTS]
+    if unknown or any(name not in gym_tasks.SPECS for name in args.tasks):
+        parser.error(f"tasks are among {', '.join(gym_tasks.NAMES)}; variants among {FAITHFUL}, "
+                     f"{', '.join(gym_tasks.VARIANTS)}")
+    os.makedirs(args.out, exist_ok=True)
+    if args.measure == "speed":
+        path = os.path.join(args.out, f"{card_name()}-gym-speed.json")
+        result = measure_speed(args.tasks, args.variants, args, path)
+    else:
+        result = {"kind": "gym_agreement", "device_kind": jax.devices()[0].device_kind,
+                  "jax_version": jax.__version__, "versions": versions(), "part": PART, "agreement": {}}
+        for name in args.tasks:
+            for variant in args.variants:
+                row = agreement(name, variant, args.steps, args.free_steps)
+                result["agreement"][f"{name}:{variant}"] = row
+                print(f"{name}:{variant}: {row}", file=sys.stderr, flush=True)
+        path = os.path.join(args.out, "gym-agreement.json")
+    with open(path, "w") as f:
+        json.dump(result, f, indent=2)
+
+    print(f"\n{result['device_kind']}, jax {jax.__version__}: wrote {path}")
+    if args.measure == "speed":
+        print(f"{'task':<27} " + " ".join(f"{v:>14}" for v in [*args.variants, "brax port"]))
+        for name in args.tasks:
+            cells = [result["sps"][f"{name}:{v}"] for v in [*args.variants, "brax"]]
+            print(f"{name:<27} " + " ".join(f"{c:14.0f}" for c in cells))
+    else:
+        print(f"{'task:variant':<42} {'obs err':>9} {'reward err':>10} {'done diff':>9} {'parted at':>9}")
+        for key, row in result["agreement"].items():
+            parted = row["free_parted_at"] or f">{row['free_steps']}"
+            print(f"{key:<42} {row['obs_error']:9.1e} {row['reward_error']:10.1e} "
+                  f"{row['termination_mismatches']:9d} {parted:>9}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
