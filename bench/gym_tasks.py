@@ -34,9 +34,9 @@ import numpy as np
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 sys.path.insert(0, ROOT)
 
-from throughput import card_name, compile_variant, steady_seconds  # noqa: E402
+from throughput import card_name, compile_variant, raw_simulator, steady_seconds  # noqa: E402
 
-from ppn_jax import envs, gym_tasks, tasks  # noqa: E402
+from ppn_jax import gym_tasks, tasks  # noqa: E402
 
 # brax's MJX port of each task (swimmer: brax's model, stepped on MJX by ppn_jax)
 BRAX_PORT = {"Hopper-v4": "hopper", "Walker2d-v4": "walker2d", "HalfCheetah-v4": "halfcheetah", "Ant-v4": "ant",
@@ -61,30 +61,15 @@ def task_env(name: str, variant: str):
     return gym_tasks.GymTask(name, None if variant == FAITHFUL else variant)
 
 
-def random_steps(env, num_envs: int, steps: int):
-    """(function, argument) of `steps` vectorised env steps with random actions from reset states."""
-    state = envs.reset(env, jax.random.PRNGKey(0), num_envs).inner
-
-    def run(state):
-        def one_step(state, key):
-            action = jax.random.uniform(key, (num_envs, env.action_size), minval=-1.0, maxval=1.0)
-            return jax.vmap(env.step)(state, action), None
-
-        state, _ = jax.lax.scan(one_step, state, jax.random.split(jax.random.PRNGKey(1), steps))
-        return state.obs
-
-    return run, state
-
-
 def measure_speed(names, variants, args, path: str) -> dict:
     """Compile every program, then time each in turn, writing `path` after each (a run cut short keeps what it
     measured)."""
     builds = {}
     for name in names:
         for variant in variants:
-            builds[f"{name}:{variant}"] = functools.partial(random_steps, task_env(name, variant), args.num_envs,
+            builds[f"{name}:{variant}"] = functools.partial(raw_simulator, task_env(name, variant), args.num_envs,
                                                             args.steps)
-        builds[f"{name}:brax"] = functools.partial(random_steps, tasks.make_env(BRAX_PORT[name]), args.num_envs,
+        builds[f"{name}:brax"] = functools.partial(raw_simulator, tasks.make_env(BRAX_PORT[name]), args.num_envs,
                                                    args.steps)
     start = time.time()
     with concurrent.futures.ThreadPoolExecutor(len(builds)) as pool:

@@ -117,6 +117,60 @@ def gym_agreement(result: dict) -> tuple[str, list[str]]:
     return title, out + [""]
 
 
+SCALING_LINES = (("raw", "raw simulator"), ("ppo2", "ppo2"), ("ppn_d2", "ppn d=2"))
+
+
+def scaling_figure_name(result: dict) -> str:
+    return f"{result['card']}-{result['task']}-scaling.png"
+
+
+def scaling(result: dict) -> tuple[str, list[str]]:
+    """(heading, tables and figure link) of how env steps per second grow with envs and with vmapped seeds."""
+    title = (f"## {result['device_kind']}: {result['task']}, cost against work ({result['unroll_length']} steps per "
+             f"segment, {result['num_minibatches']} minibatches, {result['epochs']} epochs; jax "
+             f"{result['jax_version']})")
+    out = []
+    for axis, label in (("envs", "envs (one seed)"), ("seeds", f"seeds ({result['per_seed_envs']} envs each)")):
+        sps = result["sps"][axis]
+        xs = sorted({int(x) for line in sps.values() for x in line})
+        out += [f"| {label} | " + " | ".join(name for _, name in SCALING_LINES) + " | ppo2 / raw | ppn d=2 / raw |",
+                "| ---: |" + " ---: |" * (len(SCALING_LINES) + 2)]
+        for x in xs:
+            cells = [sps.get(key, {}).get(str(x)) for key, _ in SCALING_LINES]
+            out.append(f"| {x} | " + " | ".join(_count(c) for c in cells) + f" | {_ratio(cells[1], cells[0])} | "
+                       f"{_ratio(cells[2], cells[0])} |")
+        out.append("")
+    return title, [*out, f"![env steps per second against work](figures/{scaling_figure_name(result)})", ""]
+
+
+def draw_scaling(result: dict, path: str) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(1, 2, figsize=(10, 4), sharey=True)
+    for ax, (axis, label) in zip(axes, (("envs", "envs (one seed)"),
+                                        ("seeds", f"seeds vmapped ({result['per_seed_envs']} envs each)")),
+                                 strict=True):
+        for key, name in SCALING_LINES:
+            line = result["sps"][axis].get(key, {})
+            xs = sorted(int(x) for x in line)
+            ax.plot(xs, [line[str(x)] for x in xs], marker="o", label=name)
+        ax.set_xscale("log", base=2)
+        ax.set(yscale="log", xlabel=label)
+        ax.grid(True, which="both", alpha=0.3)
+    axes[0].set_ylabel("env steps per second")
+    axes[0].legend()
+    fig.suptitle(f"{result['device_kind']}: {result['task']}")
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+
+
+SECTIONS = {"gym_speed": gym_speed, "gym_agreement": gym_agreement, "scaling": scaling}
+
+
 def render(results_dir: str, words: dict) -> str:
     out = ["# Benchmarks", "", "Written by `python bench/report.py` from `bench/results/*.json`; its words come from "
            "`bench/report.yaml`, its numbers from the results alone.", ""]
@@ -126,9 +180,9 @@ def render(results_dir: str, words: dict) -> str:
             result = json.load(f)
         name = os.path.basename(path)
         said = (words.get("runs") or {}).get(name, "").strip()
-        gym_section = {"gym_speed": gym_speed, "gym_agreement": gym_agreement}.get(result.get("kind"))
-        if gym_section is not None:
-            title, rows = gym_section(result)
+        section = SECTIONS.get(result.get("kind"))  # the throughput runs have no kind
+        if section is not None:
+            title, rows = section(result)
             out += [title, "", said, "", *rows]
             continue
         out += [heading(result), "", said, "", *table(result)]
@@ -151,6 +205,13 @@ def main(argv: list[str] | None = None) -> int:
         words = yaml.safe_load(f) or {}
     with open(args.out, "w") as f:
         f.write(render(args.results, words))
+    figures = os.path.join(os.path.dirname(args.out), "figures")
+    for path in sorted(glob.glob(os.path.join(args.results, "*.json"))):
+        with open(path) as f:
+            result = json.load(f)
+        if result.get("kind") == "scaling":
+            os.makedirs(figures, exist_ok=True)
+            draw_scaling(result, os.path.join(figures, scaling_figure_name(result)))
     print(args.out)
     return 0
 

@@ -33,6 +33,13 @@ method: |
   python bench/gym_tasks.py --measure speed        # on the GPU
   python bench/gym_tasks.py --measure agreement    # needs gymnasium; any device
   ```
+  `bench/scaling.py` measures how cost grows with work: env steps per second of the raw simulator, our PPO2 and
+  our PPN d=2 against the number of envs of one agent (64 to 16384) and against the number of agents vmapped in
+  one program (1 to 64, 64 envs each), in one process on one card; `python bench/report.py` draws its figure.
+
+  ```bash
+  python bench/scaling.py --task ant               # on the GPU
+  ```
 runs:
   gym-agreement.json: |
     `python bench/gym_tasks.py --measure agreement` on a CPU: MJX in float32 against MuJoCo in float64. Read each

@@ -68,9 +68,9 @@ def steady_seconds(compiled, arg, calls: int) -> float:
     return (time.time() - start) / calls
 
 
-def raw_simulator(task: str, total_envs: int, steps: int):
-    """Build the raw simulator's 100-step scan with random actions over `total_envs` envs."""
-    env = tasks.make_env(task)
+def raw_simulator(env, total_envs: int, steps: int):
+    """(function, its argument) of the raw simulator: `steps` vectorised steps of `env` (an environment object)
+    with random actions in [-1, 1] over `total_envs` envs, in one scan from reset states."""
     state = envs.reset(env, jax.random.PRNGKey(0), total_envs)
 
     def rollout(state):
@@ -156,7 +156,7 @@ def main() -> int:
               "num_minibatches": args.num_minibatches, "epochs": args.epochs, "seeds": seeds,
               "layout": parallel.plan(base, seeds).describe(), "compile_s": {}}
     raw_steps = 100
-    variants = {"raw_env": functools.partial(raw_simulator, args.task, num_envs * seeds, raw_steps),
+    variants = {"raw_env": functools.partial(raw_simulator, tasks.make_env(args.task), num_envs * seeds, raw_steps),
                 "ppo2": functools.partial(ours, base.replace(algo="ppo2"))}
     # One epoch instead of K: the difference to ppo2 is the cost of K - 1 epochs of updates.
     variants["ppo2_1_epoch"] = functools.partial(ours, base.replace(algo="ppo2", num_epochs=1))

@@ -23,6 +23,15 @@ PAPER = {
     "halfcheetah": (3509.34, 3485.59), "inverted_pendulum": (996.44, 998.47),
     "inverted_double_pendulum": (4336.93, 4071.19), "humanoid": (574.15, 676.31), "ant": (1602.15, 1566.06),
 }
+# OpenAI baselines' published PPO2 at 1M steps on the same -v2 tasks (its MuJoCo benchmark), where it gives one.
+BASELINES_PPO2 = {"halfcheetah": 1669, "hopper": 2316, "inverted_pendulum": 809, "swimmer": 111,
+                  "inverted_double_pendulum": 7103, "walker2d": 3425}
+# The gym/ task that is each paper task's -v4 successor (any variant: gym/Hopper-v4:newton4 is still Hopper).
+GYM_PAPER_TASKS = {"gym/Hopper-v4": "hopper", "gym/Walker2d-v4": "walker2d", "gym/Swimmer-v4": "swimmer",
+                   "gym/HalfCheetah-v4": "halfcheetah", "gym/InvertedPendulum-v4": "inverted_pendulum",
+                   "gym/InvertedDoublePendulum-v4": "inverted_double_pendulum", "gym/Humanoid-v4": "humanoid",
+                   "gym/Ant-v4": "ant"}
+GYM_EXPERIMENT = "gym_baseline"
 REPORT_NOTES = "report.yaml"
 
 
@@ -38,6 +47,42 @@ def _p(value: float | None) -> str:
     return "" if value is None else f"{value:.3f}"
 
 
+def _baseline_cells(runs: dict[str, dict[str, Any]]) -> tuple[list[str], list[str]]:
+    """(PPO2, PPN d=1, PPN d=2 as mean +- std, the best of the three in bold; Welch's p of each depth against
+    PPO2) for one task's runs by variant."""
+    cols = [runs.get(v) for v in ("PPO2", "PPN d=1", "PPN d=2")]
+    means = [analysis.stats(r["final_return_by_seed"])[0] if r else None for r in cols]
+    best = max((m for m in means if m is not None), default=None)
+    cells = []
+    for r, mean in zip(cols, means, strict=True):
+        text = "" if r is None else analysis.pm(*analysis.stats(r["final_return_by_seed"]))
+        cells.append(f"**{text}**" if mean is not None and mean == best and means.count(best) == 1 else text)
+    ps = [analysis.welch_p(list(r["final_return_by_seed"].values()),
+                           list(cols[0]["final_return_by_seed"].values())) if r and cols[0] else None
+          for r in cols[1:]]
+    return cells, [_p(p) for p in ps]
+
+
+def reproduces(paper: float, runs: dict[str, dict[str, Any]]) -> str:
+    """Whether the paper's PPN return lies within one standard deviation of our seeds' mean at d=1 or d=2: the
+    depths where it does, else whether ours lies below or above."""
+    within, nearest = [], None
+    for depth in (1, 2):
+        r = runs.get(f"PPN d={depth}")
+        mean, std = analysis.stats(r["final_return_by_seed"]) if r else (None, None)
+        if mean is None:
+            continue
+        if abs(mean - paper) <= std:
+            within.append(f"d={depth}")
+        if nearest is None or abs(mean - paper) < abs(nearest - paper):
+            nearest = mean
+    if within:
+        return "yes: " + ", ".join(within)
+    if nearest is None:
+        return ""
+    return "no: ours lower" if nearest < paper else "no: ours higher"
+
+
 def paper_table(results: list[dict[str, Any]]) -> list[str]:
     """Per task: the paper's PPN, and the baseline experiment's PPO2, PPN d=1 and d=2 with Welch's p of each PPN
     depth against PPO2 (bold: the best of our three)."""
@@ -48,20 +93,33 @@ def paper_table(results: list[dict[str, Any]]) -> list[str]:
            "| --- | ---: | ---: | ---: | ---: | ---: | ---: |"]
     for task in PAPER:
         runs = {analysis.variant(r): r for r in baseline if r["task"] == task}
-        cols = [runs.get(v) for v in ("PPO2", "PPN d=1", "PPN d=2")]
-        if not any(cols):
+        if runs:
+            cells, ps = _baseline_cells(runs)
+            out.append(f"| {task} | {PAPER[task][0]:.0f} | " + " | ".join(cells + ps) + " |")
+    return out + [""]
+
+
+def gym_paper_table(results: list[dict[str, Any]]) -> list[str]:
+    """Per paper task, on its Gymnasium -v4 successor: the paper's PPN and OpenAI baselines' PPO2 beside our PPO2,
+    PPN d=1 and d=2 (Welch's p against PPO2), and whether the paper's PPN return is within our seeds' spread."""
+    runs_of = {}
+    for r in results:
+        paper_task = GYM_PAPER_TASKS.get(r["task"].split(":")[0])
+        if r["experiment"] == GYM_EXPERIMENT and not r.get("options") and paper_task:
+            runs_of.setdefault(paper_task, {})[analysis.variant(r)] = r
+    if not runs_of:
+        return []
+    out = ["| task | ran as | paper: PPN | baselines: PPO2 | ours: PPO2 | ours: PPN d=1 | ours: PPN d=2 | "
+           "p, d=1 vs PPO2 | p, d=2 vs PPO2 | paper's PPN within one std of ours |",
+           "| --- | --- | ---: | ---: | ---: | ---: | ---: | ---: | ---: | --- |"]
+    for task in PAPER:
+        runs = runs_of.get(task)
+        if not runs:
             continue
-        means = [analysis.stats(r["final_return_by_seed"])[0] if r else None for r in cols]
-        best = max((m for m in means if m is not None), default=None)
-        cells = []
-        for r, mean in zip(cols, means, strict=True):
-            text = "" if r is None else analysis.pm(*analysis.stats(r["final_return_by_seed"]))
-            cells.append(f"**{text}**" if mean is not None and mean == best and means.count(best) == 1 else text)
-        ps = [analysis.welch_p(list(r["final_return_by_seed"].values()),
-                               list(cols[0]["final_return_by_seed"].values())) if r and cols[0] else None
-              for r in cols[1:]]
-        out.append(f"| {task} | {PAPER[task][0]:.0f} | " + " | ".join(cells) + " | "
-                   + " | ".join(_p(p) for p in ps) + " |")
+        cells, ps = _baseline_cells(runs)
+        ran_as = ", ".join(sorted({f"`{r['task']}`" for r in runs.values()}))
+        out.append(f"| {task} | {ran_as} | {PAPER[task][0]:.0f} | {BASELINES_PPO2.get(task, '')} | "
+                   + " | ".join(cells + ps) + f" | {reproduces(PAPER[task][0], runs)} |")
     return out + [""]
 
 
@@ -76,11 +134,14 @@ def returns_table(results: list[dict[str, Any]]) -> list[str]:
 
 
 def cdf_tables(results: list[dict[str, Any]]) -> list[str]:
+    """For the tasks whose CDF the paper reads (ant, walker2d, and their gym/ successors): per variant, a normal
+    fitted to the seeds' final returns, read at the paper's points."""
     out = []
-    for task, points in analysis.CDF_POINTS.items():
-        runs = sorted((r for r in results if r["task"] == task), key=analysis.by_variant)
-        if not runs:
+    for task in sorted({r["task"] for r in results}):
+        points = analysis.CDF_POINTS.get(GYM_PAPER_TASKS.get(task.split(":")[0], task))
+        if points is None:
             continue
+        runs = sorted((r for r in results if r["task"] == task), key=analysis.by_variant)
         out += [f"{task}: a normal fitted to the seeds' final returns, P(return <= x), as in the paper.", "",
                 "| variant | " + " | ".join(f"x = {x}" for x in points) + " |", "| --- |" + " --- |" * len(points)]
         for r in runs:
@@ -124,6 +185,10 @@ def write_report(results: list[dict[str, Any]], results_dir: str, path: str) -> 
     table = paper_table(results)
     if table:
         out += ["## Beside the paper", ""] + _text(notes.get("paper")) + table + _text(notes.get("paper_after"))
+    table = gym_paper_table(results)
+    if table:
+        out += ["## Beside the paper, on Gymnasium's tasks", ""] + _text(notes.get("gym_paper")) + table
+        out += _text(notes.get("gym_paper_after"))
     for name in order:
         out += experiment_section(name, [r for r in results if r["experiment"] == name], sections.get(name) or {},
                                   results)

@@ -67,3 +67,20 @@ def test_the_benchmarks_page_is_computed_from_the_committed_results():
     assert f"| ppo2 | {result['ppo2_sps']:,.0f} | " in page and f" | {ratio:.2f} | " in page
     with open(os.path.join(ROOT, "docs", "benchmarks.md")) as f:
         assert f.read() == page  # the committed page is what the script writes
+
+
+def test_the_scaling_section_and_figure_come_from_the_result(tmp_path):
+    sys.path.insert(0, os.path.join(ROOT, "bench"))
+    import report
+
+    line = {"64": 1000.0, "256": 3000.0}
+    result = {"kind": "scaling", "card": "h200", "device_kind": "NVIDIA H200", "jax_version": "0.11.2", "task": "ant",
+              "unroll_length": 32, "num_minibatches": 32, "epochs": 10, "per_seed_envs": 64,
+              "sps": {"envs": {"raw": line, "ppo2": {"64": 500.0, "256": 1200.0}, "ppn_d2": {"64": 250.0}},
+                      "seeds": {"raw": {"1": 1000.0}, "ppo2": {"1": 400.0}, "ppn_d2": {"1": 100.0}}}}
+    title, rows = report.scaling(result)
+    assert "NVIDIA H200: ant, cost against work" in title
+    assert "| 256 | 3,000 | 1,200 |  | 0.40 |  |" in rows  # a point not measured stays empty
+    assert "| 1 | 1,000 | 400 | 100 | 0.40 | 0.10 |" in rows
+    report.draw_scaling(result, str(tmp_path / "scaling.png"))
+    assert (tmp_path / "scaling.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"

@@ -11,7 +11,7 @@ import pytest
 import yaml
 from scipy import stats
 
-from ppn_jax import analysis, checkpoint, report, runlog, sweep
+from ppn_jax import analysis, checkpoint, report, runlog, sweep, tasks
 
 
 def write_spec(tmp_path):
@@ -146,7 +146,7 @@ def synthetic(folder, experiment, task, algo, depth, finals, evals=None):
               "eval_return_by_seed": None if evals is None else {str(k): v for k, v in enumerate(evals)},
               "curves": curves}
     os.makedirs(folder / experiment, exist_ok=True)
-    name = f"{task}_{algo}" + (f"_d{depth}" if depth else "")
+    name = f"{tasks.slug(task)}_{algo}" + (f"_d{depth}" if depth else "")
     (folder / experiment / f"{name}.json").write_text(json.dumps(result))
 
 
@@ -187,12 +187,32 @@ def test_analysis_means_stds_cdf_and_plots(tmp_path):
         assert png[:8] == b"\x89PNG\r\n\x1a\n" and len(png) > 5000
 
 
+def test_the_gym_baseline_stands_beside_the_paper_and_openai_baselines(tmp_path):
+    results = tmp_path / "results"
+    hopper_d2 = [2000.0, 2400.0, 1800.0]  # 2066.7 +- 249.4: the paper's 2172 lies within
+    synthetic(results, "gym_baseline", "gym/Hopper-v4:newton4", "ppn", 2, hopper_d2)
+    synthetic(results, "gym_baseline", "gym/Hopper-v4:newton4", "ppn", 1, [900.0, 1100.0])
+    synthetic(results, "gym_baseline", "gym/Hopper-v4:newton4", "ppo2", None, [1500.0, 1700.0, 1600.0])
+    synthetic(results, "gym_baseline", "gym/Ant-v4", "ppn", 2, [500.0, 700.0])
+    written = report.analyse(str(results), str(tmp_path / "docs"))
+    with open(written["report"]) as f:
+        page = f.read()
+    assert "## Beside the paper, on Gymnasium's tasks" in page
+    p = stats.ttest_ind(hopper_d2, [1500.0, 1700.0, 1600.0], equal_var=False).pvalue
+    hopper = next(line for line in page.splitlines() if line.startswith("| hopper | `gym/Hopper-v4:newton4` |"))
+    assert "| 2172 | 2316 | 1600.0 +- 81.6 | 1000.0 +- 100.0 | **2066.7 +- 249.4** |" in hopper
+    assert hopper.endswith(f"| {p:.3f} | yes: d=2 |")
+    ant = next(line for line in page.splitlines() if line.startswith("| ant | `gym/Ant-v4` |"))
+    assert "| 1602 |  |" in ant and ant.endswith("| no: ours lower |")
+    assert "gym/Ant-v4: a normal fitted to the seeds' final returns" in page  # the paper's CDF, on its successor
+
+
 def test_shipped_sweep_specs_load():
     folder = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), "configs", "sweeps")
     counts = {name: len(sweep.load_spec(os.path.join(folder, name))[1]) for name in sorted(os.listdir(folder))}
     assert counts == {"baseline.yaml": 24, "baseline_network.yaml": 8, "clipping.yaml": 16, "depth.yaml": 8,
                       "heads.yaml": 4, "ppn_check.yaml": 4, "smoke.yaml": 3, "hopper_gap.yaml": 14,
-                      "baseline_real_state_full.yaml": 8, "more_tasks.yaml": 8}
+                      "baseline_real_state_full.yaml": 8, "more_tasks.yaml": 8, "gym_baseline.yaml": 24}
 
 
 def test_variants_sort_with_their_depths_as_numbers():
