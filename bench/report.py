@@ -80,7 +80,8 @@ def heading(result: dict) -> str:
     seeds = result["seeds"]
     return (f"## {result['device_kind']}: {result['task']}, {result['setting']} setting ({result['num_envs']} envs x "
             f"{result['unroll_length']} steps, {seeds} seed{'s' if seeds > 1 else ''}, {result['num_minibatches']} "
-            f"minibatches, {result['epochs']} epochs; jax {result['jax_version']})")
+            f"minibatches, {result['epochs']} epochs; jax {result['jax_version']}"
+            + (f"; XLA_FLAGS={result['xla_flags']}" if result.get("xla_flags") else "") + ")")
 
 
 def _versions(result: dict) -> str:

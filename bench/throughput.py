@@ -141,6 +141,8 @@ def main() -> int:
     parser.add_argument("--parallel", default="auto", help="our trainer's layout over devices (config field)")
     parser.add_argument("--num_devices", type=int, default=1,
                         help="devices for our trainer (0: all); the raw simulator and brax's PPO use one")
+    parser.add_argument("--tag", default="",
+                        help="a suffix for the result's file name, for a run under other XLA_FLAGS (which it records)")
     parser.add_argument("--out", default=os.path.join(ROOT, "bench", "results"))
     args = parser.parse_args()
     setting = dict(SETTINGS[args.setting])
@@ -152,6 +154,7 @@ def main() -> int:
                   num_devices=args.num_devices)
 
     result = {"card": card_name(), "device_kind": jax.devices()[0].device_kind, "jax_version": jax.__version__,
+              "xla_flags": os.environ.get("XLA_FLAGS", ""),
               "task": args.task, "setting": args.setting, "num_envs": num_envs, "unroll_length": args.unroll_length,
               "num_minibatches": args.num_minibatches, "epochs": args.epochs, "seeds": seeds,
               "layout": parallel.plan(base, seeds).describe(), "compile_s": {}}
@@ -188,7 +191,8 @@ def main() -> int:
     result["peak_gpu_mem_bytes"] = peak_memory()
     os.makedirs(args.out, exist_ok=True)
     devices = "" if args.num_devices == 1 else f"-{parallel.plan(base, seeds).num_devices}dev"
-    path = os.path.join(args.out, f"{result['card']}-{args.task}-{args.setting}{devices}.json")
+    tag = f"-{args.tag}" if args.tag else ""
+    path = os.path.join(args.out, f"{result['card']}-{args.task}-{args.setting}{devices}{tag}.json")
 
     def write() -> None:  # after our variants, and again after brax's PPO: a run cut short keeps what it measured
         with open(path, "w") as f:
