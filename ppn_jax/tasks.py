@@ -94,14 +94,26 @@ def listing() -> str:
              "More of brax's registry on MJX:", *names(BRAX_TASKS),
              "A cheap pure-JAX task for smoke runs:", *names(["toy_balance"]),
              f"Gymnasium's MuJoCo -v4 tasks on MJX, Gymnasium's own models ({GYM_INSTALL}):", *names(GYM_TASKS),
-             f"  each also as NAME:VARIANT with cheaper solver settings, VARIANT one of {', '.join(GYM_VARIANTS)} "
-             "(docs/guide.md says what they change)"]
+             "  each also as NAME:VARIANT with cheaper solver settings:", *gym_variant_lines()]
     families = playground_families()
     if families is None:
         return "\n".join([*lines, f"MuJoCo Playground ({PLAYGROUND}NAME): not installed; {PLAYGROUND_INSTALL}"])
     for family, members in families.items():
         lines += [f"MuJoCo Playground, {family}:", *names(PLAYGROUND + name for name in members)]
     return "\n".join(lines)
+
+
+def gym_variant_lines() -> list[str]:
+    """One line per gym/ variant: what it changes (only its name where the gym extra is not installed)."""
+    import importlib.util
+
+    if importlib.util.find_spec("gymnasium") is None:
+        return [f"    :{name}" for name in GYM_VARIANTS]
+    from ppn_jax import gym_tasks
+
+    return [line for name, variant in gym_tasks.VARIANTS.items()
+            for line in textwrap.wrap(f":{name}: {variant.description}", width=116, initial_indent="    ",
+                                      subsequent_indent="      ")]
 
 
 @functools.cache  # one object per task, so programs built from it (evaluate.run_seeds) are compiled once

@@ -86,6 +86,7 @@ def test_list_tasks_and_unknown_names_at_the_command(tmp_path):
     run = lambda *args: subprocess.run([sys.executable, "train.py", *args], cwd=ROOT, capture_output=True, text=True)
     listed = run("--list_tasks")
     assert listed.returncode == 0 and "humanoidstandup" in listed.stdout and "playground/CheetahRun" in listed.stdout
+    assert ":newton4_euler: newton4, and the semi-implicit Euler integrator" in listed.stdout
     for name, message in (("reacherx", "task='reacherx' is not accepted"),
                           ("playground/Nope", "MuJoCo Playground has no environment 'Nope'")):
         out = run("--task", name, "--run_dir", str(tmp_path), "--run_name", "x")
