@@ -77,7 +77,8 @@ levers: |
      epoch; fewer, larger kernels in the transition; selecting only the fields the next step reads when an episode
      ends (not exact: brax's tasks read derived fields of the state before a step); XLA's command buffers over the
      loops (`XLA_FLAGS=--xla_gpu_enable_command_buffer=+WHILE,+CONDITIONAL`), a flag to measure with and without in
-     one process pair on one card.
+     one process pair on one card: `bench/throughput.py --tag NAME` keeps the second run's result apart and
+     records its XLA_FLAGS.
 many_gpus: |
   ## Many GPUs
 
