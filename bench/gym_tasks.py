@@ -91,12 +91,7 @@ def agreement(name: str, variant: str, steps: int, free_steps: int) -> dict:
 
     ours, ref = task_env(name, variant), gym.make(name).unwrapped
 
-    def state_at(qpos, qvel):  # Gymnasium's state, with everything derived from it
-        data = ours.physics(qpos, qvel)
-        return gym_tasks.State(pipeline_state=data, obs=ours.spec.obs(ours.model, data), reward=jnp.zeros(()),
-                               done=jnp.zeros(()), metrics={}, info={})
-
-    state_at, step = jax.jit(state_at), jax.jit(ours.step)
+    state_at, step = jax.jit(ours.state), jax.jit(ours.step)
 
     def gymnasium_state():
         return state_at(jnp.asarray(ref.data.qpos, jnp.float32), jnp.asarray(ref.data.qvel, jnp.float32))

@@ -169,6 +169,15 @@ def draw_scaling(result: dict, path: str) -> None:
     plt.close(fig)
 
 
+def load_results(results_dir: str) -> list[tuple[str, dict]]:
+    """(file name, result) of every result file, in name order."""
+    loaded = []
+    for path in sorted(glob.glob(os.path.join(results_dir, "*.json"))):
+        with open(path) as f:
+            loaded.append((os.path.basename(path), json.load(f)))
+    return loaded
+
+
 SECTIONS = {"gym_speed": gym_speed, "gym_agreement": gym_agreement, "scaling": scaling}
 
 
@@ -176,10 +185,7 @@ def render(results_dir: str, words: dict) -> str:
     out = ["# Benchmarks", "", "Written by `python bench/report.py` from `bench/results/*.json`; its words come from "
            "`bench/report.yaml`, its numbers from the results alone.", ""]
     out += [words.get("method", "").strip(), ""]
-    for path in sorted(glob.glob(os.path.join(results_dir, "*.json"))):
-        with open(path) as f:
-            result = json.load(f)
-        name = os.path.basename(path)
+    for name, result in load_results(results_dir):
         said = (words.get("runs") or {}).get(name, "").strip()
         section = SECTIONS.get(result.get("kind"))  # the throughput runs have no kind
         if section is not None:
@@ -207,9 +213,7 @@ def main(argv: list[str] | None = None) -> int:
     with open(args.out, "w") as f:
         f.write(render(args.results, words))
     figures = os.path.join(os.path.dirname(args.out), "figures")
-    for path in sorted(glob.glob(os.path.join(args.results, "*.json"))):
-        with open(path) as f:
-            result = json.load(f)
+    for _, result in load_results(args.results):
         if result.get("kind") == "scaling":
             os.makedirs(figures, exist_ok=True)
             draw_scaling(result, os.path.join(figures, scaling_figure_name(result)))

@@ -221,11 +221,15 @@ class GymTask(Env):
             qvel = self._qvel0 + jax.random.uniform(key_v, (nv,), minval=-scale, maxval=scale)
         return qpos, qvel
 
-    def reset(self, rng: jax.Array) -> State:
-        data = self.physics(*self.initial_qpos_qvel(rng))
+    def state(self, qpos: jax.Array, qvel: jax.Array) -> State:
+        """The task's state at (qpos, qvel) before any step: zero reward, not done."""
+        data = self.physics(qpos, qvel)
         zero = jnp.zeros(())
         return State(pipeline_state=data, obs=self.spec.obs(self.model, data), reward=zero, done=zero, metrics={},
                      info={})
+
+    def reset(self, rng: jax.Array) -> State:
+        return self.state(*self.initial_qpos_qvel(rng))
 
     def step(self, state: State, action: jax.Array) -> State:
         before = state.pipeline_state

@@ -53,10 +53,10 @@ def check_name(name: str, own_env: bool = False) -> None:
     the config, so `name` is only a label and must merely be a plain name."""
     if own_env and _LABEL.match(name):
         return
-    if name in BUILTIN_TASKS or name in GYM_TASKS:
+    if name in BUILTIN_TASKS:
         return
-    base, _, variant = name.partition(":")
-    if base in GYM_TASKS and variant in GYM_VARIANTS:
+    base, colon, variant = name.partition(":")
+    if base in GYM_TASKS and (variant in GYM_VARIANTS or not colon):
         return
     if name.startswith(PLAYGROUND) and _LABEL.match(name[len(PLAYGROUND):]):
         return

@@ -39,9 +39,7 @@ def test_each_step_agrees_with_gymnasium(name):
 
     @jax.jit
     def step_from(qpos, qvel, action):
-        data = ours.physics(qpos, qvel)
-        state = gym_tasks.State(pipeline_state=data, obs=ours.spec.obs(ours.model, data), reward=jnp.zeros(()),
-                                done=jnp.zeros(()), metrics={}, info={})
+        state = ours.state(qpos, qvel)
         return state.obs, ours.step(state, action)
 
     ref.reset(seed=0)
