@@ -23,7 +23,8 @@ def variants(result: dict) -> list[tuple[str, str, float | None]]:
     """(label, compile key, env steps/s) of every variant the run measured, in the table's order."""
     rows = [("raw simulator", "raw_env", result.get("raw_env_sps")), ("ppo2", "ppo2", result.get("ppo2_sps")),
             ("ppo2, 1 epoch", "ppo2_1_epoch", result.get("ppo2_1_epoch_sps")),
-            ("ppo2, per-segment reset states", "ppo2_segment_resets", result.get("ppo2_segment_resets_sps"))]
+            ("ppo2, per-segment reset states", "ppo2_segment_resets", result.get("ppo2_segment_resets_sps")),
+            ("ppo2, minibatches gathered by index", "ppo2_index_gather", result.get("ppo2_index_gather_sps"))]
     looped = result.get("ppn_unroll_depth") is False
     for depth, sps in sorted((result.get("ppn_sps") or {}).items(), key=lambda kv: int(kv[0])):
         rows.append((f"ppn d={depth}" + (", depth rollout as a loop" if looped else ""), f"ppn_d{depth}", sps))
@@ -31,6 +32,8 @@ def variants(result: dict) -> list[tuple[str, str, float | None]]:
         rows.append((f"ppn d={depth}, unrolled", f"ppn_d{depth}_unrolled", sps))
     for depth, sps in sorted((result.get("ppn_scanned_sps") or {}).items(), key=lambda kv: int(kv[0])):
         rows.append((f"ppn d={depth}, depth rollout as a loop", f"ppn_d{depth}_scanned", sps))
+    for depth, sps in sorted((result.get("ppn_index_gather_sps") or {}).items(), key=lambda kv: int(kv[0])):
+        rows.append((f"ppn d={depth}, minibatches gathered by index", f"ppn_d{depth}_index_gather", sps))
     rows.append(("brax PPO (one seed)", "brax_ppo_total_run", result.get("brax_ppo_sps")))
     return [row for row in rows if row[2] is not None]
 

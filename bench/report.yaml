@@ -1,8 +1,9 @@
 # The words of docs/benchmarks.md; `python bench/report.py` adds every number from bench/results/*.json.
 method: |
   `bench/throughput.py` measures, in one process on one card, env steps per second (all agents' steps counted) of
-  the raw MJX simulator (random actions in one `lax.scan`), our PPO2 (also with one epoch, and with per-segment
-  reset states), our PPN at several depths (`--depths`; `--scanned_depths` adds the depth rollout as a loop) and
+  the raw MJX simulator (random actions in one `lax.scan`), our PPO2 (also with one epoch, with per-segment
+  reset states, and with minibatches gathered by index), our PPN at several depths (`--depths`; `--scanned_depths`
+  adds the depth rollout as a loop, `--gathered_depths` minibatches gathered by index) and
   brax's PPO at the same sizes (one seed; its own `training/sps` of its last epoch). Every variant compiles first,
   all of them concurrently (so each compile time is that of one among several), then runs one warm-up call and is
   timed over 3 calls of 5 iterations. Two settings: *throughput*, 4096 envs x 32 steps, one seed; *paper*, the
@@ -73,12 +74,18 @@ levers: |
      while loop ends with a copy of its condition to the host and keeps XLA from fusing across iterations; the
      loss's depth rollout is such a loop in each of the 320 minibatch steps. Measured in the H100 table (unrolled
      rows against the loop rows); compile time did not grow with depth.
-  3. Not built yet: gathering minibatches by index inside the loss instead of permuting the batch of windows each
-     epoch; fewer, larger kernels in the transition; selecting only the fields the next step reads when an episode
-     ends (not exact: brax's tasks read derived fields of the state before a step); XLA's command buffers over the
-     loops (`XLA_FLAGS=--xla_gpu_enable_command_buffer=+WHILE,+CONDITIONAL`), a flag to measure with and without in
-     one process pair on one card: `bench/throughput.py --tag NAME` keeps the second run's result apart and
-     records its XLA_FLAGS.
+  3. *Minibatches gathered by index* (`minibatch_gather: index`): each minibatch step gathers its own samples
+     from the batch instead of each epoch writing a permuted copy of the whole batch of windows first; the same
+     values reach the loss (the test suite checks the runs agree). Predicted: little. The copy moves about 4 x
+     (obs size + S x (action size + 8)) bytes per sample per epoch, for ant at d=10 (S = 11) about 800: read and
+     written at an H100's 3 TB/s, 5 ns per sample over ten epochs, under 1% of PPN d=10's 3 us per sample. It
+     matters only where the batch nearly fills the card's memory. Measured in the "gathered by index" rows.
+  4. *XLA's command buffers* over the loops (`XLA_FLAGS=--xla_gpu_enable_command_buffer=+WHILE,+CONDITIONAL`):
+     a flag, so measured with and without in one process pair on one card; `bench/throughput.py --tag NAME`
+     keeps the second run's result apart and records its XLA_FLAGS. Predicted to help the paper setting most,
+     whose 320 small minibatch steps per iteration are launch-bound.
+  5. Not built yet: fewer, larger kernels in the transition; selecting only the fields the next step reads when
+     an episode ends (not exact: brax's tasks read derived fields of the state before a step).
 many_gpus: |
   ## Many GPUs
 

@@ -4,8 +4,9 @@ All variants compile first, concurrently in threads (each one's compile seconds 
 the CPU; `compile_wall_s` is the whole phase), then each in turn runs one warm-up call and is timed over `--calls`
 calls; env steps per second count every agent's steps (seeds x envs). "ppo2, 1 epoch" runs one epoch instead of K,
 so the difference to ppo2 is what K - 1 epochs of updates cost; "ppo2, seg. resets" makes fresh reset states once per
-segment (`reset_states: per_segment`) instead of every step. Ratios are against the raw simulator and against
-brax's PPO of the same run. Settings:
+segment (`reset_states: per_segment`) instead of every step; "by index" rows gather each minibatch by index
+(`minibatch_gather: index`) instead of permuting a copy of the batch each epoch. Ratios are against the raw
+simulator and against brax's PPO of the same run. Settings:
   paper:      64 envs x 32 steps (2048 samples per iteration), 15 seeds vmapped in one program;
   throughput: 4096 envs x 32 steps, one seed.
 Usage (GPU):  python bench/throughput.py --task ant --setting throughput
@@ -137,6 +138,8 @@ def main() -> int:
     parser.add_argument("--depths", type=int, nargs="+", default=[1, 2, 5, 10])
     parser.add_argument("--scanned_depths", type=int, nargs="*", default=[2, 10],
                         help="PPN depths also timed with unroll_depth false (the loss's depth rollout as a loop)")
+    parser.add_argument("--gathered_depths", type=int, nargs="*", default=[2, 10],
+                        help="PPN depths also timed with minibatch_gather index (PPO2 always is)")
     parser.add_argument("--no_brax", action="store_true", help="skip brax's PPO")
     parser.add_argument("--parallel", default="auto", help="our trainer's layout over devices (config field)")
     parser.add_argument("--num_devices", type=int, default=1,
@@ -165,10 +168,15 @@ def main() -> int:
     variants["ppo2_1_epoch"] = functools.partial(ours, base.replace(algo="ppo2", num_epochs=1))
     # Fresh reset states once per segment instead of every step: the difference is what the per-step resets cost.
     variants["ppo2_segment_resets"] = functools.partial(ours, base.replace(algo="ppo2", reset_states="per_segment"))
+    # Minibatches gathered by index in each step instead of a permuted copy of the batch per epoch.
+    variants["ppo2_index_gather"] = functools.partial(ours, base.replace(algo="ppo2", minibatch_gather="index"))
     for d in args.depths:
         variants[f"ppn_d{d}"] = functools.partial(ours, base.replace(algo="ppn", depth=d))
     for d in args.scanned_depths:
         variants[f"ppn_d{d}_scanned"] = functools.partial(ours, base.replace(algo="ppn", depth=d, unroll_depth=False))
+    for d in args.gathered_depths:
+        variants[f"ppn_d{d}_index_gather"] = functools.partial(
+            ours, base.replace(algo="ppn", depth=d, minibatch_gather="index"))
     start = time.time()
     with concurrent.futures.ThreadPoolExecutor(len(variants)) as pool:
         compiled = dict(zip(variants, pool.map(compile_variant, variants.values()), strict=True))
@@ -184,9 +192,11 @@ def main() -> int:
     result["ppo2_sps"] = sps["ppo2"]
     result["ppo2_1_epoch_sps"] = sps["ppo2_1_epoch"]
     result["ppo2_segment_resets_sps"] = sps["ppo2_segment_resets"]
+    result["ppo2_index_gather_sps"] = sps["ppo2_index_gather"]
     result["ppn_sps"] = {str(d): sps[f"ppn_d{d}"] for d in args.depths}
     result["ppn_unroll_depth"] = base.unroll_depth  # what ppn_sps ran with
     result["ppn_scanned_sps"] = {str(d): sps[f"ppn_d{d}_scanned"] for d in args.scanned_depths}
+    result["ppn_index_gather_sps"] = {str(d): sps[f"ppn_d{d}_index_gather"] for d in args.gathered_depths}
     result["brax_ppo_sps"] = None
     result["peak_gpu_mem_bytes"] = peak_memory()
     os.makedirs(args.out, exist_ok=True)
@@ -211,10 +221,13 @@ def main() -> int:
     rows = [("raw simulator", raw, result["compile_s"]["raw_env"]),
             ("ppo2", result["ppo2_sps"], result["compile_s"]["ppo2"]),
             ("ppo2, 1 epoch", result["ppo2_1_epoch_sps"], result["compile_s"]["ppo2_1_epoch"]),
-            ("ppo2, seg. resets", result["ppo2_segment_resets_sps"], result["compile_s"]["ppo2_segment_resets"])]
+            ("ppo2, seg. resets", result["ppo2_segment_resets_sps"], result["compile_s"]["ppo2_segment_resets"]),
+            ("ppo2, by index", result["ppo2_index_gather_sps"], result["compile_s"]["ppo2_index_gather"])]
     rows += [(f"ppn d={d}", sps, result["compile_s"][f"ppn_d{d}"]) for d, sps in result["ppn_sps"].items()]
     rows += [(f"ppn d={d} scanned", sps, result["compile_s"][f"ppn_d{d}_scanned"])
              for d, sps in result["ppn_scanned_sps"].items()]
+    rows += [(f"ppn d={d} by index", sps, result["compile_s"][f"ppn_d{d}_index_gather"])
+             for d, sps in result["ppn_index_gather_sps"].items()]
     print(f"\n{result['device_kind']}, jax {jax.__version__}, {args.task}, {args.setting}: {num_envs} envs x "
           f"{args.unroll_length} steps, {seeds} seeds; wrote {path}")
     print(f"{'variant':<18} {'SPS':>12} {'/ raw':>7} {'/ ppo2':>7} {'/ brax':>7} {'compile s':>10}")

@@ -35,6 +35,7 @@ CLIPPING_SCHEMES = ("grounded", "ungrounded", "none")
 REGRESSION_LOSSES = ("huber", "squared")
 PARALLEL_MODES = ("auto", "seeds", "envs", "none")
 RESET_STATES = ("every_step", "per_segment")
+MINIBATCH_GATHERS = ("copy", "index")
 DEPTH_WEIGHTINGS = ("mean", "real_state_full")
 REWARD_TARGETS = ("scaled", "standardized")
 
@@ -97,6 +98,11 @@ class Config:
     unroll_length: int = _field(32, "static", "Steps per environment per iteration (n); a batch is num_envs * this.")
     num_minibatches: int = _field(32, "static", "Minibatches per epoch; must divide num_envs * unroll_length.")
     num_epochs: int = _field(10, "static", "Passes over each batch (K).")
+    minibatch_gather: str = _field(
+        "copy", "static", "How an epoch's shuffled minibatches are formed: 'copy' (the whole batch permuted once per "
+        "epoch, then sliced) or 'index' (each minibatch step gathers its own samples by index, so no shuffled copy "
+        "of the batch is made). Results are the same.", choices=MINIBATCH_GATHERS
+    )
     total_steps: int = _field(
         1_000_000, "static", "Env steps per agent; rounded up to whole chunks of iterations_per_chunk iterations."
     )

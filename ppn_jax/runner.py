@@ -17,8 +17,8 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from ppn_jax import analysis, checkpoint, distributed, parallel, rundir, runlog
-from ppn_jax.config import Config, ConfigError, save_yaml
+from ppn_jax import analysis, checkpoint, distributed, parallel, rundir, runlog, trace_cache
+from ppn_jax.config import FIELDS, Config, ConfigError, save_yaml
 from ppn_jax.program import hyperparams
 from ppn_jax.trainer import Trainer, make_train
 
@@ -75,14 +75,14 @@ def _stack(trees):
     return trees[0] if len(trees) == 1 else jax.tree.map(lambda *xs: jnp.concatenate(xs), *trees)
 
 
-def _restore(trainer: Trainer, config: Config, run_dir: str, layout: parallel.Plan | None = None):
+def _restore(trainer: Trainer, config: Config, run_dir: str, layout: parallel.Plan, names: str | None):
     """(state, iteration) of a run's newest checkpoint, after checking it belongs to this task and size; its arrays
-    replicated over the layout's devices (whatever devices it was saved from), one device without a layout."""
+    replicated over the layout's devices (whatever devices it was saved from)."""
     iteration = checkpoint.latest_iteration(run_dir)
     meta = checkpoint.read_meta(run_dir, iteration)
     checkpoint.check_compatible(meta, config, trainer.obs_size, trainer.action_size, run_dir)
-    abstract = jax.eval_shape(jax.vmap(trainer.init), _seed_keys(config), _seed_hyperparams(config))
-    layout = layout or parallel.plan(config.replace(parallel="none"), config.seeds)
+    abstract = trace_cache.output_shape(jax.vmap(trainer.init), (_seed_keys(config), _seed_hyperparams(config)),
+                                        names and f"init\n{names}", out_shardings=parallel.everywhere(layout))
     return checkpoint.restore_state(run_dir, iteration, parallel.replicated(layout, abstract)), iteration
 
 
@@ -122,6 +122,12 @@ def use_compilation_cache(folder: str) -> None:
     if os.environ.get("JAX_COMPILATION_CACHE_DIR") or folder.lower() == "none":
         return
     jax.config.update("jax_compilation_cache_dir", os.path.expanduser(folder))
+
+
+def _program_names(configs: list[Config]) -> str:
+    """What a run's traced programs depend on in its configs: every field but the host's (paths, logging)."""
+    return "\n".join(repr({name: getattr(c, name) for name in FIELDS if FIELDS[name].metadata["kind"] != "host"})
+                     for c in configs)
 
 
 def _say(message: str) -> None:
@@ -179,10 +185,11 @@ def _check_length(config: Config, run_dir: str, iteration: int) -> None:
                       f"{run_dir}, whose newest checkpoint is iteration {iteration}; a resume cannot shorten a run.")
 
 
-def _start_states(trainer: Trainer, configs: list[Config], resume_dirs: list[str | None], layout):
+def _start_states(trainer: Trainer, configs: list[Config], resume_dirs: list[str | None], layout,
+                  names: str | None):
     """(each run's starting state, the iteration they share): fresh runs initialised, resumed ones restored and
     verified. Writes nothing: a damaged checkpoint or a refused resume leaves every directory as it was."""
-    restored = {d: _restore(trainer, c, d, layout) for c, d in zip(configs, resume_dirs, strict=True) if d}
+    restored = {d: _restore(trainer, c, d, layout, names) for c, d in zip(configs, resume_dirs, strict=True) if d}
     for config, resume_dir in zip(configs, resume_dirs, strict=True):
         if resume_dir is not None:
             _check_length(config, resume_dir, restored[resume_dir][1])
@@ -193,9 +200,10 @@ def _start_states(trainer: Trainer, configs: list[Config], resume_dirs: list[str
                           "them apart.")
     fresh = [c for c, r in zip(configs, resume_dirs, strict=True) if r is None]
     if fresh:
-        keys = jnp.concatenate([_seed_keys(c) for c in fresh])
-        initial = jax.jit(jax.vmap(trainer.init), out_shardings=parallel.everywhere(layout))(
-            keys, _stack([_seed_hyperparams(c) for c in fresh]))
+        args = (jnp.concatenate([_seed_keys(c) for c in fresh]), _stack([_seed_hyperparams(c) for c in fresh]))
+        init = trace_cache.compile_program(jax.vmap(trainer.init), args, names and f"init\n{names}",
+                                           out_shardings=parallel.everywhere(layout))
+        initial = init.call(*args)
     states, first_fresh = [], 0
     for config, resume_dir in zip(configs, resume_dirs, strict=True):
         if resume_dir is None:
@@ -243,24 +251,25 @@ def train_runs(configs: list[Config], resume_dirs: list[str | None] | None = Non
         trainer = make_train(lead, tuple(configs[1:]), env)
         num_agents = sum(c.seeds for c in configs)
         layout = parallel.plan(lead, num_agents)
+        names = None if env is not None else _program_names(configs)
         locks = _claim(configs, resume_dirs, overwrite)
         run_dirs = [lock.path for lock in locks]
         try:
-            states, done_iterations = _start_states(trainer, configs, resume_dirs, layout)
+            states, done_iterations = _start_states(trainer, configs, resume_dirs, layout, names)
             _prepare_dirs(configs, resume_dirs, run_dirs, done_iterations)
         except BaseException:
             for lock, resume_dir in zip(locks, resume_dirs, strict=True):
                 lock.abandon(discard=resume_dir is None)  # a new run's directory goes back to holding nothing
             raise
         try:
-            return _train(trainer, configs, run_dirs, layout, states, done_iterations, start, stop, deadline)
+            return _train(trainer, configs, run_dirs, layout, states, done_iterations, start, stop, deadline, names)
         finally:
             for lock in locks:
                 lock.release()
 
 
 def _train(trainer: Trainer, configs: list[Config], run_dirs: list[str], layout, states, done_iterations: int,
-           start: float, stop: _StopOnSignal, deadline: float | None) -> list[dict]:
+           start: float, stop: _StopOnSignal, deadline: float | None, names: str | None) -> list[dict]:
     """The chunk loop of `train_runs` over prepared, locked run directories, then the runs' summaries."""
     lead = configs[0]
     num_agents = sum(c.seeds for c in configs)
@@ -269,10 +278,11 @@ def _train(trainer: Trainer, configs: list[Config], run_dirs: list[str], layout,
     _say(f"run director{'y' if len(configs) == 1 else 'ies'} {', '.join(run_dirs)}; {layout.describe()}")
     _say(f"compiling the training program ({num_agents} agents; tens of seconds on a CPU, a minute or two for a "
          "large MJX task)")
-    chunk = parallel.compile_chunk(layout, jax.vmap(trainer.train_chunk), state)
+    compiled = parallel.compile_chunk(layout, jax.vmap(trainer.train_chunk), state, names and f"chunk\n{names}")
+    chunk = compiled.call
     compile_s = time.time() - start
-    _say(f"compiled in {compile_s:.1f}s; {lead.num_iterations} iterations of {lead.batch_size} steps "
-         f"x {num_agents} agents")
+    _say(f"compiled in {compile_s:.1f}s{' (its trace kept from an earlier start)' if compiled.loaded else ''}; "
+         f"{lead.num_iterations} iterations of {lead.batch_size} steps x {num_agents} agents")
 
     sizes = (trainer.obs_size, trainer.action_size)
     members = []

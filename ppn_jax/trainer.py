@@ -193,6 +193,8 @@ def make_train(config: Config, shared_with: tuple[Config, ...] = (), env: Any = 
         grad_fn = jax.grad(losses.ppn_loss, has_aux=True)
 
         def minibatch_step(carry, minibatch):
+            if config.minibatch_gather == "index":  # `minibatch` is this step's [N / M] sample indices
+                minibatch = jax.tree.map(lambda x: x[minibatch], batch)
             params, opt_state = carry
             grads, metrics = grad_fn(params, minibatch, scheduled_log_std, net, settings, loss_params)
             updates, opt_state = agent_optimizer.update(grads, opt_state, params)
@@ -200,6 +202,8 @@ def make_train(config: Config, shared_with: tuple[Config, ...] = (), env: Any = 
 
         def epoch(carry, epoch_key):
             order = jax.random.permutation(epoch_key, T * E)
+            if config.minibatch_gather == "index":
+                return jax.lax.scan(minibatch_step, carry, order.reshape((M, -1)))
             minibatches = jax.tree.map(lambda x: x[order].reshape((M, -1) + x.shape[1:]), batch)
             return jax.lax.scan(minibatch_step, carry, minibatches)
 

@@ -38,7 +38,7 @@ for mode in ("seeds", "envs"):
     trainer = make_train(config)
     layout = parallel.plan(config, config.seeds)
     state = parallel.place(layout, jax.jit(jax.vmap(trainer.init))(_seed_keys(config), _seed_hyperparams(config)))
-    hlo = parallel.compile_chunk(layout, jax.vmap(trainer.train_chunk), state).as_text()
+    hlo = parallel.compile_chunk(layout, jax.vmap(trainer.train_chunk), state, repr(config)).executable.as_text()
     out[f"{mode}_collectives"] = sorted({c for c in COLLECTIVES if c in hlo})
     out[f"{mode}_layout"] = layout.describe()
 

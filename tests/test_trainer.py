@@ -48,6 +48,14 @@ def test_same_seed_same_result_and_vmapped_seed_equals_single_run(variant):
             np.testing.assert_allclose(np.asarray(a), np.asarray(b)[k], rtol=2e-4, atol=atol)
 
 
+def test_minibatches_gathered_by_index_train_as_the_permuted_copy():
+    config = small(algo="ppn", depth=2)
+    copied = jax.jit(make_train(config).train)(jax.random.PRNGKey(1))
+    indexed = jax.jit(make_train(config.replace(minibatch_gather="index")).train)(jax.random.PRNGKey(1))
+    for a, b in zip(jax.tree.leaves(copied), jax.tree.leaves(indexed), strict=True):
+        np.testing.assert_allclose(np.asarray(a), np.asarray(b), rtol=1e-5, atol=1e-6)
+
+
 def test_hyperparameters_can_be_vmapped_without_recompiling():
     from ppn_jax import hyperparams
 
