@@ -61,15 +61,21 @@ def compile_program(fn: Callable, args: tuple, names: str | None, in_shardings: 
     donate: donate every argument's buffers to the call. One process only: a multi-process program, or no
     folder, compiles as `jax.jit` does. Returns the compiled callable, taking and giving the same pytrees.
     """
-    trace = _trace(fn, args, names, in_shardings, out_shardings)
-    if trace.exported is None:  # no folder, several processes, or a program JAX cannot export: as jax.jit does
+    def plain() -> Compiled:
         jitted = jax.jit(fn, in_shardings=in_shardings, out_shardings=out_shardings,
                          donate_argnums=tuple(range(len(args))) if donate else ())
         executable = jitted.lower(*args).compile()
         return Compiled(executable, executable, loaded=False)
+
+    trace = _trace(fn, args, names, in_shardings, out_shardings)
+    if trace.exported is None:  # no folder, several processes, or a program JAX cannot export: as jax.jit does
+        return plain()
     leaves = jax.tree.leaves(args)
-    compiled = jax.jit(trace.exported.call, in_shardings=trace.flat_in_shardings, out_shardings=out_shardings,
-                       donate_argnums=tuple(range(len(leaves))) if donate else ()).lower(*leaves).compile()
+    try:
+        compiled = jax.jit(trace.exported.call, in_shardings=trace.flat_in_shardings, out_shardings=out_shardings,
+                           donate_argnums=tuple(range(len(leaves))) if donate else ()).lower(*leaves).compile()
+    except Exception:  # an exported program this JAX cannot compile back: a real error recurs in the plain compile
+        return plain()
 
     def call(*call_args):
         call_leaves, call_tree = jax.tree.flatten(call_args)
