@@ -17,9 +17,9 @@ method: |
   ```
 
   brax 0.14.2 calls `jax.device_put_replicated`, which jax 0.11 removed; the script installs a stand-in for its own
-  run only. `--no_brax`, `--depths`, `--num_envs`, `--seeds`, `--iterations`, `--calls` shrink a run (the test
-  suite runs it on the toy task). The time split below each table comes from the variants' differences: one epoch
-  against ten isolates the updates, the raw simulator the rollout's own work.
+  run only. `--no_brax`, `--without`, `--depths`, `--num_envs`, `--seeds`, `--iterations`, `--calls` shrink a run
+  (the test suite runs it on the toy task). The time split below each table comes from the variants' differences:
+  one epoch against ten isolates the updates, the raw simulator the rollout's own work.
   `bench/gym_tasks.py` measures the `gym/` tasks (Gymnasium's own models on MJX): `--measure speed`, the raw env
   steps per second (each env step the task's whole frame skip, random actions, 960 envs as 15 seeds x 64) of
   every task with its own options and with each named variant, beside brax's MJX port of the same task, all in

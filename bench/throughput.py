@@ -141,6 +141,10 @@ def main() -> int:
     parser.add_argument("--gathered_depths", type=int, nargs="*", default=[2, 10],
                         help="PPN depths also timed with minibatch_gather index (PPO2 always is)")
     parser.add_argument("--no_brax", action="store_true", help="skip brax's PPO")
+    parser.add_argument("--without", nargs="*", default=[], choices=("ppo2_1_epoch", "ppo2_segment_resets",
+                                                                       "ppo2_index_gather"),
+                        help="PPO2 variants not to time (the raw simulator and ppo2 itself, which the ratios need, "
+                        "always are)")
     parser.add_argument("--parallel", default="auto", help="our trainer's layout over devices (config field)")
     parser.add_argument("--num_devices", type=int, default=1,
                         help="devices for our trainer (0: all); the raw simulator and brax's PPO use one")
@@ -177,6 +181,8 @@ def main() -> int:
     for d in args.gathered_depths:
         variants[f"ppn_d{d}_index_gather"] = functools.partial(
             ours, base.replace(algo="ppn", depth=d, minibatch_gather="index"))
+    for name in args.without:
+        del variants[name]
     start = time.time()
     with concurrent.futures.ThreadPoolExecutor(len(variants)) as pool:
         compiled = dict(zip(variants, pool.map(compile_variant, variants.values()), strict=True))
@@ -190,9 +196,9 @@ def main() -> int:
         print(f"{name}: {sps[name]:.0f} env steps/s, compiled in {compile_s:.1f} s", file=sys.stderr, flush=True)
     result["raw_env_sps"] = sps["raw_env"]
     result["ppo2_sps"] = sps["ppo2"]
-    result["ppo2_1_epoch_sps"] = sps["ppo2_1_epoch"]
-    result["ppo2_segment_resets_sps"] = sps["ppo2_segment_resets"]
-    result["ppo2_index_gather_sps"] = sps["ppo2_index_gather"]
+    result["ppo2_1_epoch_sps"] = sps.get("ppo2_1_epoch")
+    result["ppo2_segment_resets_sps"] = sps.get("ppo2_segment_resets")
+    result["ppo2_index_gather_sps"] = sps.get("ppo2_index_gather")
     result["ppn_sps"] = {str(d): sps[f"ppn_d{d}"] for d in args.depths}
     result["ppn_unroll_depth"] = base.unroll_depth  # what ppn_sps ran with
     result["ppn_scanned_sps"] = {str(d): sps[f"ppn_d{d}_scanned"] for d in args.scanned_depths}
@@ -218,11 +224,9 @@ def main() -> int:
 
     raw = result["raw_env_sps"]
     brax = result["brax_ppo_sps"]
-    rows = [("raw simulator", raw, result["compile_s"]["raw_env"]),
-            ("ppo2", result["ppo2_sps"], result["compile_s"]["ppo2"]),
-            ("ppo2, 1 epoch", result["ppo2_1_epoch_sps"], result["compile_s"]["ppo2_1_epoch"]),
-            ("ppo2, seg. resets", result["ppo2_segment_resets_sps"], result["compile_s"]["ppo2_segment_resets"]),
-            ("ppo2, by index", result["ppo2_index_gather_sps"], result["compile_s"]["ppo2_index_gather"])]
+    rows = [(label, sps[name], result["compile_s"][name]) for label, name in (
+        ("raw simulator", "raw_env"), ("ppo2", "ppo2"), ("ppo2, 1 epoch", "ppo2_1_epoch"),
+        ("ppo2, seg. resets", "ppo2_segment_resets"), ("ppo2, by index", "ppo2_index_gather")) if name in sps]
     rows += [(f"ppn d={d}", sps, result["compile_s"][f"ppn_d{d}"]) for d, sps in result["ppn_sps"].items()]
     rows += [(f"ppn d={d} scanned", sps, result["compile_s"][f"ppn_d{d}_scanned"])
              for d, sps in result["ppn_scanned_sps"].items()]

@@ -213,8 +213,11 @@ def closing_lines(config: Config, summary: dict) -> str:
     if summary.get("eval_mean_return") is not None:
         lines.append(f"evaluation return {summary['eval_mean_return']:.1f} +- {summary['eval_std_return']:.1f} "
                      f"(deterministic, {config.eval_episodes} episodes per seed)")
+    replay = " --render          # replay the policy (HTML, MP4)"
+    if config.task == "toy_balance":  # nothing to draw
+        replay = "          # evaluate the policy again"
     lines += [f"learning curve: {os.path.join(run, CURVE_FILE)}", "next:",
-              f"  python -m ppn_jax.evaluate {run} --render          # replay the policy (HTML, MP4)",
+              f"  python -m ppn_jax.evaluate {run}{replay}",
               f"  python train.py --resume {run} --total_steps {2 * config.total_steps}   # train it further"]
     if config.tensorboard:
         lines.append(f"  tensorboard --logdir {os.path.join(run, 'tensorboard')}")

@@ -1,10 +1,9 @@
 """The environments' common shape, and the vectorised, auto-resetting environment layer over it.
 
 Every task (`tasks.py` names them) is an object with brax's `Env` interface: `reset(key) -> state`,
-`step(state, action) -> state`, `action_size`, where a state has `obs` [O], `reward` [] and `done` []. Here live
-the tasks brax lacks on MJX and the adapter for MuJoCo Playground's environments: swimmer, which brax offers only on
-its `generalized` backend (broken on current jax), is brax's own swimmer model stepped on MJX with brax's
-observation and reward; `toy_balance` is a cheap pure-JAX task for tests and smoke runs.
+`step(state, action) -> state`, `action_size`, where a state has `obs` [O], `reward` [] and `done` []. The MJX
+tasks brax lacks and the adapter for MuJoCo Playground live in `mjx_envs.py`; here lives `toy_balance`, a cheap
+pure-JAX task for tests and smoke runs, which needs neither brax nor MuJoCo (so a toy run does not import them).
 
 The layer keeps *termination* (the episode really ended: no bootstrap) and *truncation* (the time limit cut it:
 bootstrap from the true last observation) apart, and resets each finished env with a fresh random initial state.
@@ -13,20 +12,38 @@ bootstrap from the true last observation) apart, and resets each finished env wi
 from __future__ import annotations
 
 import functools
+from typing import Any, Protocol
 
 import jax
 import jax.numpy as jnp
 from flax import struct
 
-from ppn_jax import quiet
 from ppn_jax.errors import ConfigError
 
-quiet.install()
-with quiet.mjx_import():
-    from brax.envs.base import Env, PipelineEnv, State
+
+class Env(Protocol):
+    """brax's `Env` interface, as the trainer reads it."""
+
+    action_size: int
+
+    def reset(self, rng: jax.Array) -> Any: ...
+
+    def step(self, state: Any, action: jax.Array) -> Any: ...
 
 
-class ToyBalance(Env):
+@struct.dataclass
+class State:
+    """A task's state with brax's `State` fields; the trainer reads `obs` [O], `reward` [] and `done` []."""
+
+    pipeline_state: Any
+    obs: jax.Array
+    reward: jax.Array
+    done: jax.Array
+    metrics: dict = struct.field(default_factory=dict)
+    info: dict = struct.field(default_factory=dict)
+
+
+class ToyBalance:
     """Keep an unstable point near the origin: x' = x + dt (x + u), u = clip(a, -1, 1), per coordinate.
 
     Reward 1 - |x|^2 / dim per step; terminates when any |x_j| > 1. A random policy falls within a few dozen steps,
@@ -59,86 +76,6 @@ class ToyBalance(Env):
     @property
     def backend(self) -> str:
         return "jax"
-
-
-class Swimmer(PipelineEnv):
-    """Brax's swimmer (its `envs/assets/swimmer.xml`: viscosity 0.1, density 4000) stepped on MJX.
-
-    Observation: joint angles without the two slider coordinates, and all joint velocities (8 values).
-    Reward: forward velocity of the front tip along x minus 1e-4 |a|^2, as brax's and Gym's swimmer. No termination.
-    """
-
-    def __init__(self, forward_reward_weight=1.0, ctrl_cost_weight=1e-4, reset_noise_scale=0.1):
-        from brax.io import mjcf
-        from etils import epath
-
-        sys = mjcf.load(epath.resource_path("brax") / "envs/assets/swimmer.xml")
-        super().__init__(sys=sys, backend="mjx", n_frames=4)
-        self._forward_reward_weight = forward_reward_weight
-        self._ctrl_cost_weight = ctrl_cost_weight
-        self._reset_noise_scale = reset_noise_scale
-
-    def reset(self, rng: jax.Array) -> State:
-        rng_q, rng_qd = jax.random.split(rng)
-        scale = self._reset_noise_scale
-        qpos = self.sys.init_q + jax.random.uniform(rng_q, (self.sys.q_size(),), minval=-scale, maxval=scale)
-        qvel = jax.random.uniform(rng_qd, (self.sys.qd_size(),), minval=-scale, maxval=scale)
-        pipeline_state = self.pipeline_init(qpos, qvel)
-        zero = jnp.zeros(())
-        return State(pipeline_state, self._get_obs(pipeline_state), zero, zero, {"x_velocity": zero}, {})
-
-    def step(self, state: State, action: jax.Array) -> State:
-        before = state.pipeline_state
-        after = self.pipeline_step(before, action)
-        x_velocity = (after.q[0] - before.q[0]) / self.dt
-        reward = self._forward_reward_weight * x_velocity - self._ctrl_cost_weight * jnp.sum(jnp.square(action))
-        metrics = {**state.metrics, "x_velocity": x_velocity}
-        return state.replace(pipeline_state=after, obs=self._get_obs(after), reward=reward, metrics=metrics)
-
-    def _get_obs(self, pipeline_state) -> jax.Array:
-        return jnp.concatenate([pipeline_state.q[2:], pipeline_state.qd])
-
-
-class PlaygroundEnv(Env):
-    """A MuJoCo Playground environment (`mujoco_playground.MjxEnv`) behind brax's `Env` interface.
-
-    The Playground state rides whole in `pipeline_state`, so its `info` (its own key, counters) and `metrics` go on
-    as Playground keeps them. A dictionary observation (Playground's locomotion tasks: the policy's 'state' beside
-    the critic's 'privileged_state') gives the policy its 'state' entry.
-    """
-
-    def __init__(self, env):
-        self.playground = env
-
-    def _wrap(self, inner) -> State:
-        obs = inner.obs["state"] if isinstance(inner.obs, dict) else inner.obs
-        return State(pipeline_state=inner, obs=obs, reward=inner.reward, done=inner.done, metrics={}, info={})
-
-    def reset(self, rng: jax.Array) -> State:
-        return self._wrap(self.playground.reset(rng))
-
-    def step(self, state: State, action: jax.Array) -> State:
-        return self._wrap(self.playground.step(state.pipeline_state, action))
-
-    @property
-    def observation_size(self) -> int:
-        return observation_size(self)
-
-    @property
-    def action_size(self) -> int:
-        return self.playground.action_size
-
-    @property
-    def backend(self) -> str:
-        return "mjx"
-
-    @property
-    def mj_model(self):
-        return self.playground.mj_model
-
-    @property
-    def dt(self) -> float:
-        return self.playground.dt
 
 
 def check_env(env) -> None:
@@ -181,7 +118,7 @@ def _strong(tree):
 class EnvState:
     """A batch of `E` environments: the task states plus the episode bookkeeping, all with leading axis [E]."""
 
-    inner: State
+    inner: Any  # the task's states [E]
     steps: jax.Array  # [E] int32, steps taken in the current episode
     episode_return: jax.Array  # [E] float32, undiscounted raw reward so far in the current episode
 
@@ -215,13 +152,13 @@ def reset(env: Env, key: jax.Array, num_envs: int) -> EnvState:
 
 
 @functools.partial(jax.jit, static_argnums=(0, 2))
-def fresh_states(env: Env, key: jax.Array, num_envs: int) -> State:
+def fresh_states(env: Env, key: jax.Array, num_envs: int) -> Any:
     """New random initial states [E] for the envs whose episodes end (`step`'s `fresh`)."""
     return _strong(jax.vmap(env.reset)(jax.random.split(key, num_envs)))
 
 
 def step(
-    env: Env, state: EnvState, action: jax.Array, fresh: State, episode_length: int
+    env: Env, state: EnvState, action: jax.Array, fresh: Any, episode_length: int
 ) -> tuple[EnvState, StepResult]:
     """Step every env with `action` [E, act] (already clipped to the action bounds); an env whose episode ended
     starts its next one from its entry of `fresh` [E] (see `fresh_states`).

@@ -27,7 +27,8 @@ ORBAX_READ_ONLY = ("CheckpointManagerOptions.read_only=True, setting save_interv
 @contextlib.contextmanager
 def mjx_import() -> Iterator[None]:
     """Around the first import of brax (which imports mujoco.mjx): its two warp lines are dropped, any other line it
-    prints is passed on to stdout."""
+    prints is passed on to stdout; brax's maintenance warning is held back from here on (`install`)."""
+    install()
     captured = io.StringIO()
     with contextlib.redirect_stdout(captured):
         yield

@@ -2,8 +2,8 @@
 
 Three families of names:
 
-- The paper's eight tasks and `toy_balance` (`envs.py`), and the rest of brax's registry on the MJX backend
-  (`reacher`, `pusher`, `humanoidstandup`, `fast`).
+- The paper's eight tasks (swimmer from `mjx_envs.py`), `toy_balance` (`envs.py`), and the rest of brax's registry
+  on the MJX backend (`reacher`, `pusher`, `humanoidstandup`, `fast`).
 - `playground/NAME`: any MuJoCo Playground environment (its DM Control Suite, locomotion and manipulation
   registries), on MJX's JAX implementation, behind the `playground` extra.
 - Any object with brax's `Env` interface, passed to `make_train(config, env=...)`; its config's `task` is then only
@@ -132,13 +132,14 @@ def make_env(name: str):
 
         base, _, variant = name[len(GYM):].partition(":")
         return gym_tasks.GymTask(base, variant or None)
-    from ppn_jax import envs
-
     if name == "toy_balance":
+        from ppn_jax import envs
+
         return envs.ToyBalance()
+    from ppn_jax import mjx_envs, quiet
+
     if name == "swimmer":
-        return envs.Swimmer()
-    from ppn_jax import quiet
+        return mjx_envs.Swimmer()
 
     with quiet.mjx_import():
         from brax import envs as brax_envs
@@ -146,7 +147,7 @@ def make_env(name: str):
 
 
 def _make_playground(name: str):
-    from ppn_jax import envs, quiet
+    from ppn_jax import mjx_envs, quiet
 
     try:
         with quiet.mjx_import():
@@ -156,4 +157,4 @@ def _make_playground(name: str):
     if name not in registry.ALL_ENVS:
         raise ConfigError(f"task={PLAYGROUND + name!r} is not accepted; MuJoCo Playground has no environment "
                           f"{name!r} (train.py --list_tasks lists them).")
-    return envs.PlaygroundEnv(registry.load(name, config_overrides={"impl": "jax"}))
+    return mjx_envs.PlaygroundEnv(registry.load(name, config_overrides={"impl": "jax"}))

@@ -1,5 +1,8 @@
 """The env layer: auto-reset keeps termination and truncation apart and reports the true last observation."""
 
+import subprocess
+import sys
+
 import jax
 import jax.numpy as jnp
 import numpy as np
@@ -74,3 +77,13 @@ def test_mjx_task_steps_with_a_stable_compiled_type(task):
     assert np.all(np.isfinite(result.reward))
     if task == "swimmer":
         assert envs.observation_size(env) == 8 and env.action_size == 2
+
+
+def test_a_toy_run_imports_neither_brax_nor_mujoco():
+    """So that a smoke run (and each of the test suite's toy commands) starts without their seconds of imports."""
+    script = ("import sys, jax; from ppn_jax import Config, make_train, runner, evaluate, cli; "
+              "make_train(Config(task='toy_balance', num_envs=4, num_minibatches=4)); "
+              "print(sorted(m for m in ('brax', 'mujoco') if m in sys.modules))")
+    result = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, timeout=300)
+    assert result.returncode == 0, result.stderr[-2000:]
+    assert result.stdout.strip() == "[]"
