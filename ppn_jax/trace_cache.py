@@ -151,7 +151,7 @@ def _read(path: str):
     try:
         with open(path, "rb") as f:
             blob, out_tree = pickle.load(f)
-        return jax.export.deserialize(bytearray(blob)), pickle.loads(out_tree)
+        return jax.export.deserialize(bytearray(blob)), out_tree
     except Exception:  # absent, cut short or from another version: trace again and replace it
         return None
 
@@ -159,18 +159,20 @@ def _read(path: str):
 def _write(path: str, entry) -> None:
     """Keep an entry (None: a mark that the program cannot be exported) at `path` atomically, so a reader never
     sees part of one; a failure keeps nothing, and the program still runs, traced each time."""
+    tmp = None
     try:
         data = b""
         if entry is not None:
             exported, out_tree = entry
-            data = pickle.dumps((bytes(exported.serialize()), pickle.dumps(out_tree)))
+            data = pickle.dumps((bytes(exported.serialize()), out_tree))
         os.makedirs(os.path.dirname(path), exist_ok=True)
         fd, tmp = tempfile.mkstemp(dir=os.path.dirname(path), suffix=".tmp")
         with os.fdopen(fd, "wb") as f:
             f.write(data)
         os.replace(tmp, path)
     except Exception:  # a full disk, a read-only folder or an output type pickle cannot rebuild
-        return
+        if tmp is not None and os.path.exists(tmp):
+            os.remove(tmp)
 
 
 def _key(names: str, leaves, in_tree, flat_in, out_shardings) -> str:
