@@ -12,7 +12,6 @@ jit-able.
 
 from __future__ import annotations
 
-import functools
 import os
 from collections.abc import Callable
 from typing import NamedTuple
@@ -21,7 +20,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from ppn_jax import core, distribution, envs, normalize, parallel, tasks
+from ppn_jax import core, distribution, envs, normalize, parallel, tasks, trace_cache
 from ppn_jax.networks import Network, act, observe
 
 MODES = ("mpc", "trajectory", "repeat")
@@ -129,24 +128,42 @@ def run_episodes(
     return EpisodeResults(carry.returns, carry.lengths)
 
 
-def run_seeds(env, net: Network, params, obs_stats, log_std, obs_clip, keys, **episode_options) -> EpisodeResults:
+def run_seeds(env, net: Network, params, obs_stats, log_std, obs_clip, keys, names: str | None = None,
+              **episode_options) -> EpisodeResults:
     """`run_episodes` for every seed at once, on the host afterwards: params, obs_stats (or None), log_std, obs_clip
     and keys have a leading seed axis [N, ...]; results are [N, episodes].
 
-    The program is kept per (env, net, options): the runs of one shared training program, or of one task and depth
-    in a sweep's ablation, evaluate with one compilation (minutes saved on an MJX task)."""
+    The program is kept per (env, net, options, argument shapes): the runs of one shared training program, or of
+    one task and depth in a sweep's ablation, evaluate with one compilation (minutes saved on an MJX task). names:
+    what identifies env and net across processes (`program_names`), so that a later start reads the trace
+    (`trace_cache`); None (a user's env object) traces it in every process, as do arguments spread over devices."""
     if episode_options.get("mode", "mpc") == "mpc":
         episode_options["depth"] = 1  # mpc plans one step at any depth: one program for all of them
-    program = _seeds_program(env, net, tuple(sorted(episode_options.items())))
-    return parallel.to_host(program(params, obs_stats, log_std, obs_clip, keys))
+    options = tuple(sorted(episode_options.items()))
+    args = (params, obs_stats, log_std, obs_clip, keys)
+    leaves, tree = jax.tree.flatten(args)
+    signature = (env, net, options, names, tree, tuple((np.shape(x), np.result_type(x)) for x in leaves))
+    if signature not in _PROGRAMS:
+        if any(len(x.sharding.device_set) > 1 for x in leaves if isinstance(x, jax.Array)):
+            names = None  # kept traces are of one-device programs
+        _PROGRAMS[signature] = trace_cache.compile_program(
+            _seeds_program(env, net, options), args, names and f"evaluate\n{names}\n{options}").call
+    return parallel.to_host(_PROGRAMS[signature](*args))
 
 
-@functools.cache
+_PROGRAMS: dict = {}  # run_seeds' compiled programs of this process, by their signature
+
+
+def program_names(config) -> str:
+    """What an evaluation program depends on in a run's config: its task (the env) and its network."""
+    return repr((config.task, config.network, config.hidden_size, config.project_states))
+
+
 def _seeds_program(env, net: Network, episode_options: tuple) -> Callable:
     def one_seed(params, stats, log_std, obs_clip, key):
         return run_episodes(env, net, params, stats, log_std, key, obs_clip=obs_clip, **dict(episode_options))
 
-    return jax.jit(jax.vmap(one_seed))
+    return jax.vmap(one_seed)
 
 
 def evaluate_agents(agents, mode: str, depth: int, episodes: int, deterministic: bool, env=None) -> dict:
@@ -155,9 +172,10 @@ def evaluate_agents(agents, mode: str, depth: int, episodes: int, deterministic:
     env: the environment object a run trained on through `make_train(config, env=...)` (default: its task's)."""
     config = agents.config
     keys = jax.vmap(jax.random.PRNGKey)(np.asarray(agents.seeds) + 20_000)
+    names = None if env is not None else program_names(config)
     env = env or tasks.make_env(config.task)
     results = run_seeds(env, agents.network, agents.params, agents.obs_stats, agents.log_std, agents.obs_clip, keys,
-                        mode=mode, depth=depth, num_episodes=episodes, episode_length=config.episode_length,
+                        names, mode=mode, depth=depth, num_episodes=episodes, episode_length=config.episode_length,
                         deterministic=deterministic)
     per_seed = results.returns.mean(axis=1)
     return {
@@ -206,6 +224,7 @@ def main(argv: list[str] | None = None) -> int:
         print(f"error: {e}", file=sys.stderr)
         return 2
     config = agents.config
+    trace_cache.use_compilation_cache(config.compilation_cache)  # the run's own cache: its evaluation may be there
     trained = 1 if config.algo == "ppo2" else config.depths[0]
     depth = args.depth or trained
     problem = None
@@ -234,7 +253,7 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     stats = agents.obs_stats
     report = {"run_dir": args.run_dir,
-              **evaluate_agents(agents, args.mode, depth, args.episodes, args.deterministic, env)}
+              **evaluate_agents(agents, args.mode, depth, args.episodes, args.deterministic)}
     name = f"eval_{args.mode}_d{depth}{'_deterministic' if args.deterministic else ''}.json"
     try:
         write_json(os.path.join(args.run_dir, name), report, indent=2)

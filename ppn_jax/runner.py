@@ -116,14 +116,6 @@ def train_run(config: Config, resume_dir: str | None = None, deadline: float | N
     return train_runs([config], [resume_dir], deadline, overwrite, env)[0]
 
 
-def use_compilation_cache(folder: str) -> None:
-    """Point JAX's persistent compilation cache at `folder` ('none': leave it off), unless the environment's
-    JAX_COMPILATION_CACHE_DIR already chose one."""
-    if os.environ.get("JAX_COMPILATION_CACHE_DIR") or folder.lower() == "none":
-        return
-    jax.config.update("jax_compilation_cache_dir", os.path.expanduser(folder))
-
-
 def _program_names(configs: list[Config]) -> str:
     """What a run's traced programs depend on in its configs: every field but the host's (paths, logging)."""
     return "\n".join(repr({name: getattr(c, name) for name in FIELDS if FIELDS[name].metadata["kind"] != "host"})
@@ -244,7 +236,7 @@ def train_runs(configs: list[Config], resume_dirs: list[str | None] | None = Non
     write is a WriteFailed naming the last good checkpoint.
     """
     resume_dirs = resume_dirs or [None] * len(configs)
-    use_compilation_cache(configs[0].compilation_cache)
+    trace_cache.use_compilation_cache(configs[0].compilation_cache)
     with _StopOnSignal() as stop:
         start = time.time()
         lead = configs[0]
@@ -358,7 +350,7 @@ def _train(trainer: Trainer, configs: list[Config], run_dirs: list[str], layout,
             summary["program_sps"] = round(steps * num_agents / max(train_s, 1e-9), 1)
             summary["shared_program_with"] = [o.run_dir for o in members if o is not m]
         if m.config.eval_episodes:
-            summary.update(evaluate_final(trainer, m.config, m.take(state)))
+            summary.update(evaluate_final(trainer, m.config, m.take(state), names is None))
         if jax.process_index() == 0:
             try:
                 runlog.write_json(os.path.join(m.run_dir, "summary.json"), summary, indent=2)
@@ -412,9 +404,10 @@ def _summary(config: Config, run_dir: str, rows: list[dict], compile_s: float, t
     }
 
 
-def evaluate_final(trainer: Trainer, config: Config, state) -> dict:
-    """Deterministic mpc episodes of every seed's final policy (vmapped over seeds) of the run `config`."""
-    from ppn_jax.evaluate import run_seeds
+def evaluate_final(trainer: Trainer, config: Config, state, own_env: bool) -> dict:
+    """Deterministic mpc episodes of every seed's final policy (vmapped over seeds) of the run `config`; own_env:
+    the trainer's env is a user's object rather than the task's."""
+    from ppn_jax.evaluate import program_names, run_seeds
     from ppn_jax.trainer import current_log_std
 
     keys = jax.vmap(jax.random.PRNGKey)(np.arange(config.seeds) + 10_000 + config.seed)
@@ -422,6 +415,7 @@ def evaluate_final(trainer: Trainer, config: Config, state) -> dict:
         trainer.env, trainer.network, state.params["net"],
         state.obs_stats if config.normalize_observations else None,
         jax.vmap(lambda s: current_log_std(config, s)[1])(state), state.hparams.obs_clip, keys,
+        None if own_env else program_names(config),
         num_episodes=config.eval_episodes, episode_length=config.episode_length, deterministic=True,
     )
     per_seed = results.returns.mean(axis=1)

@@ -45,6 +45,14 @@ class Compiled(NamedTuple):
     loaded: bool
 
 
+def use_compilation_cache(folder: str) -> None:
+    """Point JAX's persistent compilation cache at `folder` ('none': leave it off), unless the environment's
+    JAX_COMPILATION_CACHE_DIR already chose one."""
+    if os.environ.get("JAX_COMPILATION_CACHE_DIR") or folder.lower() == "none":
+        return
+    jax.config.update("jax_compilation_cache_dir", os.path.expanduser(folder))
+
+
 def folder() -> str | None:
     """Where programs are kept: a subfolder of JAX's compilation cache, None while that cache is off."""
     cache = jax.config.jax_compilation_cache_dir or os.environ.get("JAX_COMPILATION_CACHE_DIR")

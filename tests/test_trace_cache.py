@@ -113,20 +113,25 @@ def test_sharded_donated_program_and_its_output_shape(folder):
     np.testing.assert_array_equal(carry.x, np.arange(4.0) * 2 + 3)
 
 
-def test_a_second_training_command_reads_its_trace_and_trains_the_same(tmp_path):
+def test_a_second_training_command_reads_its_traces_and_trains_and_evaluates_the_same(tmp_path):
     env = {**os.environ, "JAX_COMPILATION_CACHE_DIR": str(tmp_path / "cache")}
-    summaries, logs = [], []
+    kept = tmp_path / "cache" / trace_cache.FOLDER_NAME
+    summaries, logs, programs = [], [], []
     for name in ("first", "second"):
         result = subprocess.run(
             [sys.executable, os.path.join(ROOT, "train.py"), "--task", "toy_balance", "--num_envs", "8",
-             "--total_steps", "512", "--iterations_per_chunk", "2", "--eval_episodes", "0", "--progress", "false",
+             "--total_steps", "512", "--iterations_per_chunk", "2", "--eval_episodes", "2", "--progress", "false",
              "--run_dir", str(tmp_path / "runs"), "--run_name", name],
             capture_output=True, text=True, timeout=600, cwd=ROOT, env=env)
         assert result.returncode == 0, result.stderr[-3000:]
         summaries.append(json.loads(result.stdout))
         logs.append(result.stderr)
+        programs.append(sorted(os.listdir(kept)))
     assert "trace kept" not in logs[0] and "(its trace kept from an earlier start)" in logs[1]
+    # init, chunk and the final evaluation, each kept by the first command and read, not added to, by the second
+    assert len(programs[0]) == 3 and all(p.endswith(".program") for p in programs[0]) and programs[1] == programs[0]
     assert summaries[0]["mean_return"] == summaries[1]["mean_return"]
+    assert summaries[0]["eval_mean_return"] == summaries[1]["eval_mean_return"]
     first, second = ((tmp_path / "runs" / n / "metrics.jsonl").read_text().splitlines() for n in ("first", "second"))
     strip = [{k: v for k, v in json.loads(row).items() if not k.endswith("_s") and k != "time"} for row in first]
     assert strip == [{k: v for k, v in json.loads(row).items() if not k.endswith("_s") and k != "time"}
