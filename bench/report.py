@@ -24,7 +24,8 @@ def variants(result: dict) -> list[tuple[str, str, float | None]]:
     rows = [("raw simulator", "raw_env", result.get("raw_env_sps")), ("ppo2", "ppo2", result.get("ppo2_sps")),
             ("ppo2, 1 epoch", "ppo2_1_epoch", result.get("ppo2_1_epoch_sps")),
             ("ppo2, per-segment reset states", "ppo2_segment_resets", result.get("ppo2_segment_resets_sps")),
-            ("ppo2, minibatches gathered by index", "ppo2_index_gather", result.get("ppo2_index_gather_sps"))]
+            ("ppo2, minibatches gathered by index", "ppo2_index_gather", result.get("ppo2_index_gather_sps")),
+            ("ppo2, bfloat16 layers", "ppo2_bfloat16", result.get("ppo2_bfloat16_sps"))]
     looped = result.get("ppn_unroll_depth") is False
     for depth, sps in sorted((result.get("ppn_sps") or {}).items(), key=lambda kv: int(kv[0])):
         rows.append((f"ppn d={depth}" + (", depth rollout as a loop" if looped else ""), f"ppn_d{depth}", sps))
@@ -34,6 +35,8 @@ def variants(result: dict) -> list[tuple[str, str, float | None]]:
         rows.append((f"ppn d={depth}, depth rollout as a loop", f"ppn_d{depth}_scanned", sps))
     for depth, sps in sorted((result.get("ppn_index_gather_sps") or {}).items(), key=lambda kv: int(kv[0])):
         rows.append((f"ppn d={depth}, minibatches gathered by index", f"ppn_d{depth}_index_gather", sps))
+    for depth, sps in sorted((result.get("ppn_bfloat16_sps") or {}).items(), key=lambda kv: int(kv[0])):
+        rows.append((f"ppn d={depth}, bfloat16 layers", f"ppn_d{depth}_bfloat16", sps))
     rows.append(("brax PPO (one seed)", "brax_ppo_total_run", result.get("brax_ppo_sps")))
     return [row for row in rows if row[2] is not None]
 

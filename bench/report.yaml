@@ -2,8 +2,9 @@
 method: |
   `bench/throughput.py` measures, in one process on one card, env steps per second (all agents' steps counted) of
   the raw MJX simulator (random actions in one `lax.scan`), our PPO2 (also with one epoch, with per-segment
-  reset states, and with minibatches gathered by index), our PPN at several depths (`--depths`; `--scanned_depths`
-  adds the depth rollout as a loop, `--gathered_depths` minibatches gathered by index) and
+  reset states, with minibatches gathered by index and with bfloat16 layers), our PPN at several depths
+  (`--depths`; `--scanned_depths` adds the depth rollout as a loop, `--gathered_depths` minibatches gathered by
+  index, `--bfloat16_depths` bfloat16 layers) and
   brax's PPO at the same sizes (one seed; its own `training/sps` of its last epoch). Every variant compiles first,
   all of them concurrently (so each compile time is that of one among several), then runs one warm-up call and is
   timed over 3 calls of 5 iterations. Two settings: *throughput*, 4096 envs x 32 steps, one seed; *paper*, the
@@ -84,7 +85,14 @@ levers: |
      a flag, so measured with and without in one process pair on one card; `bench/throughput.py --tag NAME`
      keeps the second run's result apart and records its XLA_FLAGS. Predicted to help the paper setting most,
      whose 320 small minibatch steps per iteration are launch-bound.
-  5. Not built yet: fewer, larger kernels in the transition; selecting only the fields the next step reads when
+  5. *Mixed precision* (`network_dtype: bfloat16`): every layer's matmul and activation in bfloat16, parameters,
+     gradients, losses and the carried abstract state in float32. Predicted: under 5% in the throughput setting
+     and nothing in the paper setting. The networks are 128 wide, so a minibatch step's matmuls are small: what
+     bfloat16 saves is mostly half the bytes of each activation, and the paper setting's steps are bound by
+     kernel launches, not bytes. Not exact (each
+     layer rounds to about 0.4%), so it stays opt-in: the test suite checks that the outputs stay within a few
+     percent of float32's and that a short toy run still learns. Measured in the "bfloat16 layers" rows.
+  6. Not built yet: fewer, larger kernels in the transition; selecting only the fields the next step reads when
      an episode ends (not exact: brax's tasks read derived fields of the state before a step).
 many_gpus: |
   ## Many GPUs

@@ -140,9 +140,11 @@ def main() -> int:
                         help="PPN depths also timed with unroll_depth false (the loss's depth rollout as a loop)")
     parser.add_argument("--gathered_depths", type=int, nargs="*", default=[2, 10],
                         help="PPN depths also timed with minibatch_gather index (PPO2 always is)")
+    parser.add_argument("--bfloat16_depths", type=int, nargs="*", default=[2],
+                        help="PPN depths also timed with network_dtype bfloat16 (PPO2 always is)")
     parser.add_argument("--no_brax", action="store_true", help="skip brax's PPO")
     parser.add_argument("--without", nargs="*", default=[], choices=("ppo2_1_epoch", "ppo2_segment_resets",
-                                                                       "ppo2_index_gather"),
+                                                                       "ppo2_index_gather", "ppo2_bfloat16"),
                         help="PPO2 variants not to time (the raw simulator and ppo2 itself, which the ratios need, "
                         "always are)")
     parser.add_argument("--parallel", default="auto", help="our trainer's layout over devices (config field)")
@@ -174,6 +176,8 @@ def main() -> int:
     variants["ppo2_segment_resets"] = functools.partial(ours, base.replace(algo="ppo2", reset_states="per_segment"))
     # Minibatches gathered by index in each step instead of a permuted copy of the batch per epoch.
     variants["ppo2_index_gather"] = functools.partial(ours, base.replace(algo="ppo2", minibatch_gather="index"))
+    # The networks' layers in bfloat16 (mixed precision).
+    variants["ppo2_bfloat16"] = functools.partial(ours, base.replace(algo="ppo2", network_dtype="bfloat16"))
     for d in args.depths:
         variants[f"ppn_d{d}"] = functools.partial(ours, base.replace(algo="ppn", depth=d))
     for d in args.scanned_depths:
@@ -181,6 +185,9 @@ def main() -> int:
     for d in args.gathered_depths:
         variants[f"ppn_d{d}_index_gather"] = functools.partial(
             ours, base.replace(algo="ppn", depth=d, minibatch_gather="index"))
+    for d in args.bfloat16_depths:
+        variants[f"ppn_d{d}_bfloat16"] = functools.partial(
+            ours, base.replace(algo="ppn", depth=d, network_dtype="bfloat16"))
     for name in args.without:
         del variants[name]
     start = time.time()
@@ -199,10 +206,12 @@ def main() -> int:
     result["ppo2_1_epoch_sps"] = sps.get("ppo2_1_epoch")
     result["ppo2_segment_resets_sps"] = sps.get("ppo2_segment_resets")
     result["ppo2_index_gather_sps"] = sps.get("ppo2_index_gather")
+    result["ppo2_bfloat16_sps"] = sps.get("ppo2_bfloat16")
     result["ppn_sps"] = {str(d): sps[f"ppn_d{d}"] for d in args.depths}
     result["ppn_unroll_depth"] = base.unroll_depth  # what ppn_sps ran with
     result["ppn_scanned_sps"] = {str(d): sps[f"ppn_d{d}_scanned"] for d in args.scanned_depths}
     result["ppn_index_gather_sps"] = {str(d): sps[f"ppn_d{d}_index_gather"] for d in args.gathered_depths}
+    result["ppn_bfloat16_sps"] = {str(d): sps[f"ppn_d{d}_bfloat16"] for d in args.bfloat16_depths}
     result["brax_ppo_sps"] = None
     result["peak_gpu_mem_bytes"] = peak_memory()
     os.makedirs(args.out, exist_ok=True)
@@ -226,12 +235,15 @@ def main() -> int:
     brax = result["brax_ppo_sps"]
     rows = [(label, sps[name], result["compile_s"][name]) for label, name in (
         ("raw simulator", "raw_env"), ("ppo2", "ppo2"), ("ppo2, 1 epoch", "ppo2_1_epoch"),
-        ("ppo2, seg. resets", "ppo2_segment_resets"), ("ppo2, by index", "ppo2_index_gather")) if name in sps]
+        ("ppo2, seg. resets", "ppo2_segment_resets"), ("ppo2, by index", "ppo2_index_gather"),
+        ("ppo2, bfloat16", "ppo2_bfloat16")) if name in sps]
     rows += [(f"ppn d={d}", sps, result["compile_s"][f"ppn_d{d}"]) for d, sps in result["ppn_sps"].items()]
     rows += [(f"ppn d={d} scanned", sps, result["compile_s"][f"ppn_d{d}_scanned"])
              for d, sps in result["ppn_scanned_sps"].items()]
     rows += [(f"ppn d={d} by index", sps, result["compile_s"][f"ppn_d{d}_index_gather"])
              for d, sps in result["ppn_index_gather_sps"].items()]
+    rows += [(f"ppn d={d} bfloat16", sps, result["compile_s"][f"ppn_d{d}_bfloat16"])
+             for d, sps in result["ppn_bfloat16_sps"].items()]
     print(f"\n{result['device_kind']}, jax {jax.__version__}, {args.task}, {args.setting}: {num_envs} envs x "
           f"{args.unroll_length} steps, {seeds} seeds; wrote {path}")
     print(f"{'variant':<18} {'SPS':>12} {'/ raw':>7} {'/ ppo2':>7} {'/ brax':>7} {'compile s':>10}")

@@ -36,6 +36,7 @@ REGRESSION_LOSSES = ("huber", "squared")
 PARALLEL_MODES = ("auto", "seeds", "envs", "none")
 RESET_STATES = ("every_step", "per_segment")
 MINIBATCH_GATHERS = ("copy", "index")
+NETWORK_DTYPES = ("float32", "bfloat16")
 DEPTH_WEIGHTINGS = ("mean", "real_state_full")
 REWARD_TARGETS = ("scaled", "standardized")
 
@@ -84,6 +85,11 @@ class Config:
     project_states: bool = _field(
         True, "static", "Project every abstract state to unit length (TreeQN's projection, the paper's choice); "
         "false drops it from the encoder and the transition (ppn network)."
+    )
+    network_dtype: str = _field(
+        "float32", "static", "What the networks' layers compute in: 'float32' or 'bfloat16' (mixed precision: "
+        "parameters, their gradients and every output stay float32; only each layer's matmul and activation "
+        "run in bfloat16).", choices=NETWORK_DTYPES
     )
     episode_length: int = _field(1000, "static", "Time limit of an episode in env steps (a cut there is a truncation).")
     reset_states: str = _field(

@@ -156,7 +156,7 @@ _PROGRAMS: dict = {}  # run_seeds' compiled programs of this process, by their s
 
 def program_names(config) -> str:
     """What an evaluation program depends on in a run's config: its task (the env) and its network."""
-    return repr((config.task, config.network, config.hidden_size, config.project_states))
+    return repr((config.task, config.network, config.hidden_size, config.project_states, config.network_dtype))
 
 
 def _seeds_program(env, net: Network, episode_options: tuple) -> Callable:

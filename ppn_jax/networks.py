@@ -33,17 +33,18 @@ class PPNModel(nn.Module):
     action_size: int
     hidden_size: int = 128
     project: bool = True  # TreeQN's unit-length projection of every abstract state
+    dtype: jnp.dtype = jnp.float32  # the layers' computation; parameters stay float32
 
     def _project(self, z):
         return unit_length(z) if self.project else z
 
     def setup(self):
-        h = self.hidden_size
-        self.encoder_layers = [nn.Dense(h), nn.Dense(h)]
-        self.transition_layers = [nn.Dense(h), nn.Dense(h)]
-        self.policy_head = nn.Dense(self.action_size, kernel_init=_small)
-        self.value_head = nn.Dense(1)
-        self.reward_head = nn.Dense(1)
+        h, dense = self.hidden_size, functools.partial(nn.Dense, dtype=self.dtype)
+        self.encoder_layers = [dense(h), dense(h)]
+        self.transition_layers = [dense(h), dense(h)]
+        self.policy_head = dense(self.action_size, kernel_init=_small)
+        self.value_head = dense(1)
+        self.reward_head = dense(1)
 
     def encode(self, obs):
         z = obs
@@ -75,12 +76,13 @@ class PPNModel(nn.Module):
 class _MLP(nn.Module):
     sizes: tuple[int, ...]
     out_init: Callable = nn.initializers.lecun_normal()
+    dtype: jnp.dtype = jnp.float32
 
     @nn.compact
     def __call__(self, x):
         for size in self.sizes[:-1]:
-            x = jnp.tanh(nn.Dense(size)(x))
-        return nn.Dense(self.sizes[-1], kernel_init=self.out_init)(x)
+            x = jnp.tanh(nn.Dense(size, dtype=self.dtype)(x))
+        return nn.Dense(self.sizes[-1], kernel_init=self.out_init, dtype=self.dtype)(x)
 
 
 class BaselinesModel(nn.Module):
@@ -88,11 +90,12 @@ class BaselinesModel(nn.Module):
 
     action_size: int
     hidden_size: int = 64
+    dtype: jnp.dtype = jnp.float32
 
     def setup(self):
         h = self.hidden_size
-        self.actor = _MLP((h, h, self.action_size), out_init=_small)
-        self.critic = _MLP((h, h, 1))
+        self.actor = _MLP((h, h, self.action_size), out_init=_small, dtype=self.dtype)
+        self.critic = _MLP((h, h, 1), dtype=self.dtype)
 
     def encode(self, obs):
         return obs
@@ -131,17 +134,23 @@ class Network(NamedTuple):
 
 
 @functools.cache  # one Network per shape, so programs built from it (evaluate.run_seeds) are compiled once
-def make_network(kind: str, action_size: int, hidden_size: int = 128, project_states: bool = True) -> Network:
+def make_network(kind: str, action_size: int, hidden_size: int = 128, project_states: bool = True,
+                 dtype: str = "float32") -> Network:
+    """dtype: what the layers compute in ('bfloat16': mixed precision); every function's outputs are float32."""
+    compute = jnp.dtype(dtype)
     if kind == "ppn":
-        model = PPNModel(action_size=action_size, hidden_size=hidden_size, project=project_states)
+        model = PPNModel(action_size=action_size, hidden_size=hidden_size, project=project_states, dtype=compute)
     elif kind == "baselines":
-        model = BaselinesModel(action_size=action_size)
+        model = BaselinesModel(action_size=action_size, dtype=compute)
     else:
         raise ValueError(f"unknown network {kind!r}")
 
     def method(name):
         fn = getattr(type(model), name)
-        return lambda params, *args: model.apply(params, *args, method=fn)
+        if compute == jnp.float32:
+            return lambda params, *args: model.apply(params, *args, method=fn)
+        # Losses, log-probabilities and the carried abstract state stay float32 around bfloat16 layers.
+        return lambda params, *args: model.apply(params, *args, method=fn).astype(jnp.float32)
 
     has_model = kind == "ppn"
     return Network(

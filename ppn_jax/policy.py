@@ -72,7 +72,8 @@ def load_agents(run_dir: str, iteration: int | None = None) -> Agents:
     stats = raw["obs_stats"]
     return Agents(
         config=config,
-        network=make_network(config.network, meta["action_size"], config.hidden_size, config.project_states),
+        network=make_network(config.network, meta["action_size"], config.hidden_size, config.project_states,
+                             config.network_dtype),
         params=jax.tree.map(jnp.asarray, raw["params"]["net"]),
         obs_stats=normalize.RunningStats(*(jnp.asarray(stats[k]) for k in ("mean", "var", "count")))
         if config.normalize_observations else None,

@@ -103,7 +103,8 @@ def make_train(config: Config, shared_with: tuple[Config, ...] = (), env: Any = 
     else:
         envs.check_env(env)
     obs_size, action_size = envs.observation_size(env), env.action_size
-    net = make_network(config.network, action_size, config.hidden_size, config.project_states)
+    net = make_network(config.network, action_size, config.hidden_size, config.project_states,
+                       config.network_dtype)
     optimizer = make_optimizer(config.max_grad_norm, config.learning_rate)  # its state's structure, for init
     num_states, use_reward = shape.num_states, shape.use_reward
     settings = losses.LossSettings(num_states, use_reward, config.regression_loss, config.unroll_depth)

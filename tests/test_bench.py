@@ -15,8 +15,9 @@ def test_throughput_benchmark_runs_and_writes_its_json(tmp_path):
     result = subprocess.run(
         [sys.executable, os.path.join(ROOT, "bench/throughput.py"), "--task", "toy_balance", "--setting", "paper",
          "--num_envs", "8", "--seeds", "2", "--calls", "1", "--iterations", "1", "--num_minibatches", "4",
-         "--epochs", "1", "--depths", "2", "--scanned_depths", "--gathered_depths", "2",
-         "--without", "ppo2_1_epoch", "ppo2_segment_resets", "ppo2_index_gather", "--no_brax", "--out", str(tmp_path)],
+         "--epochs", "1", "--depths", "2", "--scanned_depths", "--gathered_depths", "2", "--bfloat16_depths",
+         "--without", "ppo2_1_epoch", "ppo2_segment_resets", "ppo2_index_gather", "ppo2_bfloat16", "--no_brax",
+         "--out", str(tmp_path)],
         capture_output=True, text=True, timeout=600, cwd=ROOT,
     )
     assert result.returncode == 0, result.stderr[-3000:]
@@ -27,6 +28,7 @@ def test_throughput_benchmark_runs_and_writes_its_json(tmp_path):
         assert field in report
     assert set(report["ppn_sps"]) == {"2"} and report["ppn_scanned_sps"] == {} and report["ppo2_sps"] > 0
     assert set(report["ppn_index_gather_sps"]) == {"2"} and report["ppo2_index_gather_sps"] is None
+    assert report["ppn_bfloat16_sps"] == {} and report["ppo2_bfloat16_sps"] is None
     assert report["ppo2_1_epoch_sps"] is None and "ppo2, 1 epoch" not in result.stdout
     assert "ppn d=2" in result.stdout
 

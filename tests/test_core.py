@@ -3,6 +3,7 @@
 import jax
 import jax.numpy as jnp
 import numpy as np
+import pytest
 
 from ppn_jax import core
 from ppn_jax.networks import make_network
@@ -58,3 +59,25 @@ def test_projection_can_be_turned_off():
         norms[project] = (jnp.linalg.norm(s, axis=-1), jnp.linalg.norm(net.transition(params, s, action), axis=-1))
     np.testing.assert_allclose(np.asarray(norms[True]), 1.0, rtol=1e-6)
     assert float(jnp.max(jnp.abs(norms[False][0] - 1.0))) > 0.1 and float(jnp.max(jnp.abs(norms[False][1] - 1.0))) > 0.1
+
+
+@pytest.mark.parametrize("kind", ["ppn", "baselines"])
+def test_bfloat16_layers_keep_float32_parameters_and_outputs_near_float32(kind):
+    full, mixed = (make_network(kind, 3, hidden_size=128, dtype=d) for d in ("float32", "bfloat16"))
+    k1, k2, k3 = jax.random.split(jax.random.PRNGKey(3), 3)
+    params = full.init(k1, jnp.zeros(6), jnp.zeros(3))
+    mixed_params = mixed.init(k1, jnp.zeros(6), jnp.zeros(3))
+    assert jax.tree.structure(params) == jax.tree.structure(mixed_params)
+    assert all(x.dtype == jnp.float32 for x in jax.tree.leaves(mixed_params))
+    obs, action = jax.random.normal(k2, (64, 6)), jax.random.normal(k3, (64, 3))
+
+    def heads(net):
+        s = net.encode(params, obs)
+        more = [net.transition(params, s, action), net.reward(params, s, action)] if kind == "ppn" else []
+        return [s, net.policy_mean(params, s), net.value(params, s), *more]
+
+    outputs = [jax.jit(heads, static_argnums=0)(net) for net in (full, mixed)]
+    for a, b in zip(*outputs, strict=True):
+        assert b.dtype == jnp.float32
+        # bfloat16 keeps 8 significant bits: each layer rounds to about 0.4%, compounded over three layers
+        np.testing.assert_allclose(np.asarray(b), np.asarray(a), rtol=0.05, atol=0.02 * float(jnp.abs(a).max()))

@@ -15,7 +15,8 @@ TOY = Config(task="toy_balance", num_envs=16, unroll_length=32, num_minibatches=
     dict(algo="ppo2", network="baselines", std_mode="learned"),
     dict(algo="ppn", depth=2),
     dict(algo="ppn", depth=2, clipping="ungrounded"),
-], ids=["ppo2", "ppo2-baselines", "ppn-d2", "ppn-d2-ungrounded"])
+    dict(algo="ppn", depth=2, network_dtype="bfloat16"),
+], ids=["ppo2", "ppo2-baselines", "ppn-d2", "ppn-d2-ungrounded", "ppn-d2-bfloat16"])
 def test_short_run_learns_past_what_a_random_policy_gets(variant):
     trainer = make_train(TOY.replace(**variant))
     _, metrics = jax.jit(trainer.train)(jax.random.PRNGKey(0))
