@@ -133,16 +133,18 @@ def run_seeds(env, net: Network, params, obs_stats, log_std, obs_clip, keys, nam
     """`run_episodes` for every seed at once, on the host afterwards: params, obs_stats (or None), log_std, obs_clip
     and keys have a leading seed axis [N, ...]; results are [N, episodes].
 
-    The program is kept per (env, net, options, argument shapes): the runs of one shared training program, or of
-    one task and depth in a sweep's ablation, evaluate with one compilation (minutes saved on an MJX task). names:
-    what identifies env and net across processes (`program_names`), so that a later start reads the trace
-    (`trace_cache`); None (a user's env object) traces it in every process, as do arguments spread over devices."""
+    The program is kept per (env, net, options, argument shapes and shardings): the runs of one shared training
+    program, or of one task and depth in a sweep's ablation, evaluate with one compilation (minutes saved on an MJX
+    task). names: what identifies env and net across processes (`program_names`), so that a later start reads the
+    trace (`trace_cache`); None (a user's env object) traces it in every process, as do arguments spread over
+    devices."""
     if episode_options.get("mode", "mpc") == "mpc":
         episode_options["depth"] = 1  # mpc plans one step at any depth: one program for all of them
     options = tuple(sorted(episode_options.items()))
     args = (params, obs_stats, log_std, obs_clip, keys)
     leaves, tree = jax.tree.flatten(args)
-    signature = (env, net, options, names, tree, tuple((np.shape(x), np.result_type(x)) for x in leaves))
+    signature = (env, net, options, names, tree,
+                 tuple((np.shape(x), np.result_type(x), getattr(x, "sharding", None)) for x in leaves))
     if signature not in _PROGRAMS:
         if any(len(x.sharding.device_set) > 1 for x in leaves if isinstance(x, jax.Array)):
             names = None  # kept traces are of one-device programs
