@@ -144,7 +144,7 @@ def run_seeds(env, net: Network, params, obs_stats, log_std, obs_clip, keys, nam
     args = (params, obs_stats, log_std, obs_clip, keys)
     leaves, tree = jax.tree.flatten(args)
     signature = (env, net, options, names, tree,
-                 tuple((np.shape(x), np.result_type(x), getattr(x, "sharding", None)) for x in leaves))
+                 tuple((np.shape(x), getattr(x, "dtype", type(x)), getattr(x, "sharding", None)) for x in leaves))
     if signature not in _PROGRAMS:
         if any(len(x.sharding.device_set) > 1 for x in leaves if isinstance(x, jax.Array)):
             names = None  # kept traces are of one-device programs

@@ -18,7 +18,8 @@ def hopper_run(tmp_path_factory):
     result = subprocess.run(
         [sys.executable, os.path.join(ROOT, "train.py"), "--config", os.path.join(ROOT, "configs/hopper_ppn_d2.yaml"),
          "--total_steps", "4096", "--iterations_per_chunk", "1", "--num_envs", "16", "--num_minibatches", "4",
-         "--seeds", "2", "--seed", "5", "--run_dir", str(folder), "--run_name", "run", "--tensorboard", "true"],
+         "--seeds", "2", "--seed", "5", "--episode_length", "200", "--run_dir", str(folder), "--run_name", "run",
+         "--tensorboard", "true"],
         capture_output=True, text=True, timeout=900, cwd=ROOT,
     )
     assert result.returncode == 0, result.stderr[-3000:]
