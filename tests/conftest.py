@@ -1,4 +1,5 @@
-"""One persistent XLA compilation cache for the whole test session, this process and the commands it starts.
+"""One persistent XLA compilation cache for the whole test session, this process and the commands it starts; and
+the slowest test files first, so that pytest-xdist's two workers finish together.
 
 Many tests run the same small programs again (the toy task's training chunk through a dozen `train.py`
 subprocesses, an MJX task's reset and step); each compiles once and later processes load it. The cache is a fresh
@@ -20,3 +21,15 @@ if "JAX_COMPILATION_CACHE_DIR" not in os.environ:  # set before jax is imported;
                       JAX_PERSISTENT_CACHE_MIN_ENTRY_SIZE_BYTES="0", JAX_COMPILATION_CACHE_MAX_SIZE=str(16 << 30),
                       # two workers on one GPU must not each take 75% of its memory up front
                       XLA_PYTHON_CLIENT_PREALLOCATE="false")
+
+
+# Minutes each on a 2-core CPU (MJX compiles, subprocesses); the rest take seconds. pytest-xdist hands out files
+# in collection order (`--no-loadscope-reorder`), so these go first and the short ones fill the gaps at the end.
+SLOW_FILES = ("test_gym_tasks.py", "test_multiprocess.py", "test_checkpoint.py", "test_bench.py", "test_trainer.py",
+              "test_command.py", "test_parallel.py", "test_losses.py", "test_tasks.py", "test_faults.py",
+              "test_notebooks.py", "test_envs.py")
+
+
+def pytest_collection_modifyitems(items):
+    rank = {name: k for k, name in enumerate(SLOW_FILES)}
+    items.sort(key=lambda item: rank.get(item.path.name, len(SLOW_FILES)))  # stable: each file keeps its order
