@@ -263,12 +263,17 @@ def main(argv: list[str] | None = None) -> int:
         print(f"error: could not write the evaluation ({describe_os_error(e)}).", file=sys.stderr)
         return 1
     if args.render:
-        render = jax.jit(lambda p, s, c, k: episode_states(env, agents.network, p, s, k,
-                                                           episode_length=config.episode_length, obs_clip=c))
+        def one_episode(k: int, seed: int) -> tuple:  # one seed's arguments of the render program
+            pick = lambda tree: jax.tree.map(lambda x: x[k], tree)  # noqa: E731
+            return pick(agents.params), pick(stats) if stats is not None else None, agents.obs_clip[k], \
+                jax.random.PRNGKey(seed)
+
+        render = trace_cache.compile_program(
+            lambda p, s, c, k: episode_states(env, agents.network, p, s, k, episode_length=config.episode_length,
+                                              obs_clip=c),
+            one_episode(0, agents.seeds[0]), f"render\n{program_names(config)}\n{config.episode_length}").call
         for k, seed in enumerate(agents.seeds):
-            pick = lambda tree, k=k: jax.tree.map(lambda x: x[k], tree)  # noqa: E731
-            states, length = render(pick(agents.params), pick(stats) if stats is not None else None,
-                                    agents.obs_clip[k], jax.random.PRNGKey(seed))
+            states, length = render(*one_episode(k, seed))
             states = jax.device_get(states)
             stem = os.path.join(args.run_dir, f"episode_seed{seed}")
             if can_render_html(env):
