@@ -136,8 +136,7 @@ def run_seeds(env, net: Network, params, obs_stats, log_std, obs_clip, keys, nam
     The program is kept per (env, net, options, argument shapes and shardings): the runs of one shared training
     program, or of one task and depth in a sweep's ablation, evaluate with one compilation (minutes saved on an MJX
     task). names: what identifies env and net across processes (`program_names`), so that a later start reads the
-    trace (`trace_cache`); None (a user's env object) traces it in every process, as do arguments spread over
-    devices."""
+    trace (`trace_cache`); None (a user's env object) traces it in every process."""
     if episode_options.get("mode", "mpc") == "mpc":
         episode_options["depth"] = 1  # mpc plans one step at any depth: one program for all of them
     options = tuple(sorted(episode_options.items()))
@@ -146,8 +145,6 @@ def run_seeds(env, net: Network, params, obs_stats, log_std, obs_clip, keys, nam
     signature = (env, net, options, names, tree,
                  tuple((np.shape(x), getattr(x, "dtype", type(x)), getattr(x, "sharding", None)) for x in leaves))
     if signature not in _PROGRAMS:
-        if any(len(x.sharding.device_set) > 1 for x in leaves if isinstance(x, jax.Array)):
-            names = None  # kept traces are of one-device programs
         _PROGRAMS[signature] = trace_cache.compile_program(
             _seeds_program(env, net, options), args, names and f"evaluate\n{names}\n{options}").call
     return parallel.to_host(_PROGRAMS[signature](*args))

@@ -66,8 +66,9 @@ def compile_program(fn: Callable, args: tuple, names: str | None, in_shardings: 
     names: a description of everything `fn` closes over that shapes its trace (the configs it was built from); the
     key adds the rest. None (`fn` closes over what no description covers, such as a user's environment object):
     traced every time. in_shardings / out_shardings: one sharding per argument / for the whole output (or None).
-    donate: donate every argument's buffers to the call. One process only: a multi-process program, or no
-    folder, compiles as `jax.jit` does. Returns the compiled callable, taking and giving the same pytrees.
+    donate: donate every argument's buffers to the call. One process only: a multi-process program, arguments
+    spread over several devices without in_shardings, or no folder, compile as `jax.jit` does. Returns the
+    compiled callable, taking and giving the same pytrees.
     """
     def plain() -> Compiled:
         jitted = jax.jit(fn, in_shardings=in_shardings, out_shardings=out_shardings,
@@ -121,7 +122,9 @@ def _trace(fn, args, names, in_shardings, out_shardings) -> _Trace:
                      is_leaf=lambda x: isinstance(x, jax.sharding.Sharding))))
     where = folder()
     exportable = importlib.util.find_spec("flatbuffers") is not None  # jax.export's serialisation needs it
-    if names is None or where is None or jax.process_count() > 1 or not exportable:
+    # Without in_shardings the export is of a one-device program; arguments spread over devices compile plainly.
+    spread = flat_in is None and any(len(x.sharding.device_set) > 1 for x in leaves if isinstance(x, jax.Array))
+    if names is None or where is None or jax.process_count() > 1 or not exportable or spread:
         return _Trace(None, None, in_tree, flat_in, False)
     try:
         path = os.path.join(where, _key(names, leaves, in_tree, flat_in, out_shardings))
