@@ -211,7 +211,7 @@ class Config:
         None, "host", "Also log to Weights & Biases, to this project (every metric's mean, std, min and max over "
         "seeds, and the config); off by default. WANDB_MODE=offline keeps the logs in the run directory."
     )
-    progress: bool = _field(True, "host", "Show a live progress line.")
+    progress: bool = _field(True, "host", "Show a progress line after each chunk, with the time left.")
     compilation_cache: str = _field(
         "~/.cache/ppn_jax/xla", "host", "Folder of JAX's persistent compilation cache, so that a later run of the "
         "same program loads it instead of compiling again; 'none' turns it off. JAX_COMPILATION_CACHE_DIR, where set, "

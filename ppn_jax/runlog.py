@@ -213,20 +213,39 @@ def return_summary(rows: list[dict[str, Any]]) -> dict[str, Any]:
     }
 
 
-class Progress:
-    """One status line: steps, throughput and the recent mean return over seeds."""
+def duration(seconds: float) -> str:
+    """A short human duration: '42s', '3m07s', '1h05m'."""
+    seconds = max(0, round(seconds))
+    if seconds < 60:
+        return f"{seconds}s"
+    if seconds < 3600:
+        return f"{seconds // 60}m{seconds % 60:02d}s"
+    return f"{seconds // 3600}h{seconds % 3600 // 60:02d}m"
 
-    def __init__(self, total_steps: int, enabled: bool):
+
+class Progress:
+    """One status line: steps, throughput, the recent mean return over seeds, time so far and the time left.
+
+    The time left assumes this command's pace so far (`start_steps`: where it began; a resumed run does not begin
+    at 0)."""
+
+    def __init__(self, total_steps: int, enabled: bool, start_steps: int = 0):
         self.total_steps = total_steps
+        self.start_steps = start_steps
         self.enabled = enabled
         self.tty = sys.stderr.isatty()
+
+    def line(self, env_steps: int, sps: float, recent_return: float | None, elapsed: float) -> str:
+        ret = "   n/a" if recent_return is None else f"{recent_return:9.2f}"
+        done = env_steps - self.start_steps
+        left = "n/a" if done <= 0 else duration((self.total_steps - env_steps) * elapsed / done)
+        return (f"steps {env_steps:>10,d}/{self.total_steps:,d} ({100 * env_steps / self.total_steps:5.1f}%) | "
+                f"{sps / 1e3:8.1f}K SPS | return {ret} | {duration(elapsed):>6} | ETA {left:>6}")
 
     def update(self, env_steps: int, sps: float, recent_return: float | None, elapsed: float) -> None:
         if not self.enabled:
             return
-        ret = "   n/a" if recent_return is None else f"{recent_return:9.2f}"
-        line = (f"steps {env_steps:>10,d}/{self.total_steps:,d} ({100 * env_steps / self.total_steps:5.1f}%) | "
-                f"{sps / 1e3:8.1f}K SPS | return {ret} | {elapsed:7.1f}s")
+        line = self.line(env_steps, sps, recent_return, elapsed)
         if self.tty:
             sys.stderr.write("\r" + line)
         else:

@@ -292,7 +292,8 @@ def _train(trainer: Trainer, configs: list[Config], run_dirs: list[str], layout,
     def interrupted(iteration: int) -> RunInterrupted:
         return RunInterrupted(stop.signal_name, iteration, [m.run_dir for m in members])
 
-    progress = runlog.Progress(lead.num_iterations * lead.batch_size, lead.progress and jax.process_index() == 0)
+    progress = runlog.Progress(lead.num_iterations * lead.batch_size, lead.progress and jax.process_index() == 0,
+                               done_iterations * lead.batch_size)
     train_start = time.time()
     try:
         if stop.signal_name:

@@ -118,7 +118,7 @@ def load_spec(path: str) -> tuple[dict[str, Any], list[Config]]:
         except ConfigError as e:
             raise ConfigError(f"sweep spec {path}, run {entry}: {e}") from None
         configs.append(config.replace(run_dir=os.path.join(spec["runs_dir"], spec["name"]),
-                                      run_name=run_name(config), progress=False))
+                                      run_name=run_name(config)))
     names = [c.run_name for c in configs]
     duplicates = sorted({n for n in names if names.count(n) > 1})
     if duplicates:

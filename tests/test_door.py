@@ -36,6 +36,22 @@ def test_a_run_prints_one_json_line_on_stdout_and_no_third_party_noise(tmp_path)
     assert load.returncode == 0 and load.stdout == "" and "absl" not in load.stderr, load.stderr[-2000:]
 
 
+def test_progress_says_the_time_left_at_this_command_s_pace(capsys, monkeypatch):
+    from ppn_jax import runlog
+
+    assert [runlog.duration(s) for s in (0.4, 42, 187, 3900)] == ["0s", "42s", "3m07s", "1h05m"]
+    monkeypatch.setattr(sys.stderr, "isatty", lambda: False)
+    # A resumed run began at step 200: 400 steps in 10 s leave 400 more, 10 s.
+    progress = runlog.Progress(total_steps=1000, enabled=True, start_steps=200)
+    progress.update(600, sps=40.0, recent_return=12.5, elapsed=10.0)
+    progress.update(1000, sps=40.0, recent_return=None, elapsed=20.0)
+    first, last = capsys.readouterr().err.splitlines()  # a plain line per chunk where stderr is not a terminal
+    assert "600/1,000" in first and "return     12.50" in first and first.endswith("10s | ETA    10s")
+    assert "return    n/a" in last and last.endswith("20s | ETA     0s")
+    runlog.Progress(total_steps=1000, enabled=False).update(600, 40.0, 1.0, 10.0)
+    assert capsys.readouterr().err == ""
+
+
 def test_other_lines_printed_during_the_mjx_import_pass_through(capsys):
     with quiet.mjx_import():
         print("Failed to import warp: No module named 'warp'")
