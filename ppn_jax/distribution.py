@@ -26,10 +26,11 @@ def sample(key: jax.Array, mean: jax.Array, log_std: jax.Array) -> jax.Array:
     return mean + jnp.exp(log_std) * jax.random.normal(key, mean.shape)
 
 
-def scheduled_log_std(env_steps: jax.Array, total_steps: int, sigma_start: jax.Array, sigma_end: jax.Array):
+def scheduled_log_std(env_steps: jax.Array, total_steps: int, sigma_start: jax.Array, sigma_end: jax.Array, xp=jnp):
     """f_Sigma(T): log-std linear in the env samples seen, from log(sigma_start) to log(sigma_end) at total_steps.
 
-    An exponential decay of the std itself; it does not depend on the parameters. Returns a scalar.
+    An exponential decay of the std itself; it does not depend on the parameters. Elementwise: a scalar per agent.
+    xp: the array module; numpy computes it on the host (in float32), where jax.numpy would compile a program.
     """
-    progress = jnp.clip(env_steps / total_steps, 0.0, 1.0)
-    return (1.0 - progress) * jnp.log(sigma_start) + progress * jnp.log(sigma_end)
+    progress = xp.clip(xp.asarray(env_steps, xp.float32) / total_steps, 0.0, 1.0)
+    return (1.0 - progress) * xp.log(sigma_start) + progress * xp.log(sigma_end)

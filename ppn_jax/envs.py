@@ -87,7 +87,7 @@ def check_env(env) -> None:
         raise ConfigError(f"the environment object {type(env).__name__} lacks {what}; it needs brax's Env interface: "
                           "reset(key) -> state, step(state, action) -> state and an integer action_size.")
     try:
-        first = jax.eval_shape(env.reset, jax.random.PRNGKey(0))
+        first = jax.eval_shape(lambda: env.reset(jax.random.PRNGKey(0)))  # the key traced too: nothing compiles
         after = jax.eval_shape(env.step, first, jax.ShapeDtypeStruct((env.action_size,), jnp.float32))
     except Exception as e:  # the user's code: any failure is theirs to see, in one sentence
         raise ConfigError(f"the environment object {type(env).__name__} failed a traced reset and step "
@@ -106,7 +106,7 @@ def check_env(env) -> None:
 def observation_size(env: Env) -> int:
     """The length of the task's observation vector, from the reset's abstract shape: brax's `observation_size`
     property runs a reset op by op, tens of seconds for an MJX task on a CPU."""
-    return jax.eval_shape(env.reset, jax.random.PRNGKey(0)).obs.shape[-1]
+    return jax.eval_shape(lambda: env.reset(jax.random.PRNGKey(0))).obs.shape[-1]
 
 
 def _strong(tree):

@@ -22,6 +22,7 @@ import numpy as np
 
 from ppn_jax import core, distribution, envs, normalize, parallel, tasks, trace_cache
 from ppn_jax.networks import Network, act, observe
+from ppn_jax.program import agent_seeds
 
 MODES = ("mpc", "trajectory", "repeat")
 
@@ -128,10 +129,11 @@ def run_episodes(
     return EpisodeResults(carry.returns, carry.lengths)
 
 
-def run_seeds(env, net: Network, params, obs_stats, log_std, obs_clip, keys, names: str | None = None,
+def run_seeds(env, net: Network, params, obs_stats, log_std, obs_clip, seeds, names: str | None = None,
               **episode_options) -> EpisodeResults:
     """`run_episodes` for every seed at once, on the host afterwards: params, obs_stats (or None), log_std, obs_clip
-    and keys have a leading seed axis [N, ...]; results are [N, episodes].
+    and seeds ([N] uint32, `program.agent_seeds`: seed s runs with the key `jax.random.PRNGKey(s)`) have a leading
+    seed axis [N, ...]; results are [N, episodes].
 
     The program is kept per (env, net, options, argument shapes and shardings): the runs of one shared training
     program, or of one task and depth in a sweep's ablation, evaluate with one compilation (minutes saved on an MJX
@@ -140,7 +142,7 @@ def run_seeds(env, net: Network, params, obs_stats, log_std, obs_clip, keys, nam
     if episode_options.get("mode", "mpc") == "mpc":
         episode_options["depth"] = 1  # mpc plans one step at any depth: one program for all of them
     options = tuple(sorted(episode_options.items()))
-    args = (params, obs_stats, log_std, obs_clip, keys)
+    args = (params, obs_stats, log_std, obs_clip, seeds)
     leaves, tree = jax.tree.flatten(args)
     signature = (env, net, options, names, tree,
                  tuple((np.shape(x), getattr(x, "dtype", type(x)), getattr(x, "sharding", None)) for x in leaves))
@@ -159,8 +161,9 @@ def program_names(config) -> str:
 
 
 def _seeds_program(env, net: Network, episode_options: tuple) -> Callable:
-    def one_seed(params, stats, log_std, obs_clip, key):
-        return run_episodes(env, net, params, stats, log_std, key, obs_clip=obs_clip, **dict(episode_options))
+    def one_seed(params, stats, log_std, obs_clip, seed):
+        return run_episodes(env, net, params, stats, log_std, jax.random.PRNGKey(seed), obs_clip=obs_clip,
+                            **dict(episode_options))
 
     return jax.vmap(one_seed)
 
@@ -170,10 +173,10 @@ def evaluate_agents(agents, mode: str, depth: int, episodes: int, deterministic:
     with the returns and lengths of every episode and the mean and std over seeds of each seed's mean return.
     env: the environment object a run trained on through `make_train(config, env=...)` (default: its task's)."""
     config = agents.config
-    keys = jax.vmap(jax.random.PRNGKey)(np.asarray(agents.seeds) + 20_000)
+    seeds = agent_seeds(agents.seeds[0] + 20_000, len(agents.seeds))
     names = None if env is not None else program_names(config)
     env = env or tasks.make_env(config.task)
-    results = run_seeds(env, agents.network, agents.params, agents.obs_stats, agents.log_std, agents.obs_clip, keys,
+    results = run_seeds(env, agents.network, agents.params, agents.obs_stats, agents.log_std, agents.obs_clip, seeds,
                         names, mode=mode, depth=depth, num_episodes=episodes, episode_length=config.episode_length,
                         deterministic=deterministic)
     per_seed = results.returns.mean(axis=1)

@@ -12,6 +12,7 @@ from typing import Any, NamedTuple
 
 import jax
 import jax.numpy as jnp
+import numpy as np
 
 from ppn_jax import checkpoint, distribution, normalize
 from ppn_jax.config import Config, ConfigError, from_dict, validate
@@ -64,11 +65,9 @@ def load_agents(run_dir: str, iteration: int | None = None) -> Agents:
     if "log_std" in raw["params"]:
         log_std = jnp.asarray(raw["params"]["log_std"])
     else:
-        scheduled = distribution.scheduled_log_std(
-            jnp.asarray(raw["env_steps"]), config.total_steps, jnp.asarray(hp["sigma_start"]),
-            jnp.asarray(hp["sigma_end"]),
-        )
-        log_std = jnp.broadcast_to(scheduled[:, None], (config.seeds, meta["action_size"]))
+        scheduled = distribution.scheduled_log_std(raw["env_steps"], config.total_steps, hp["sigma_start"],
+                                                   hp["sigma_end"], np)
+        log_std = np.broadcast_to(scheduled[:, None], (config.seeds, meta["action_size"]))
     stats = raw["obs_stats"]
     return Agents(
         config=config,

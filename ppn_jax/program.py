@@ -10,6 +10,8 @@ from __future__ import annotations
 import typing
 from typing import Any
 
+import numpy as np
+
 from ppn_jax.config import FIELDS, Config, ConfigError, field_kind
 
 
@@ -47,22 +49,27 @@ VARIANT_HYPERPARAMS = ("d_pi", "d_v", "d_r", "clip_heads", "ungrounded", "real_s
 
 
 def hyperparams(config: Config) -> HyperParams:
-    """The config's traced fields and variant readings as float32, int32 and bool scalars."""
-    import jax.numpy as jnp  # here, so that importing this module (and the command's checks) needs no JAX
-
+    """The config's traced fields and variant readings as float32, int32 and bool scalars (numpy: made on the host,
+    they become a program's arguments without compiling anything)."""
     values = {name: getattr(config, name) for name in HyperParams._fields if name not in VARIANT_HYPERPARAMS}
     values["value_clip_eps"] = config.clip_eps if config.value_clip_eps is None else config.value_clip_eps
     values["reward_clip_eps"] = config.clip_eps if config.reward_clip_eps is None else config.reward_clip_eps
     values["alpha_r"] = config.reward_coef
-    values = {name: jnp.asarray(value, jnp.float32) for name, value in values.items()}
+    values = {name: np.float32(value) for name, value in values.items()}
     d_pi, d_v, d_r = config.depths
-    values.update(d_pi=jnp.int32(d_pi), d_v=jnp.int32(d_v), d_r=jnp.int32(d_r),
-                  clip_heads=jnp.bool_(config.clipping != "none"),
-                  ungrounded=jnp.bool_(config.clipping == "ungrounded"),
-                  real_state_full=jnp.bool_(config.depth_weighting == "real_state_full"),
-                  encoder_model_gradients=jnp.bool_(config.encoder_model_gradients),
-                  standardize_reward_target=jnp.bool_(config.reward_target == "standardized"))
+    values.update(d_pi=np.int32(d_pi), d_v=np.int32(d_v), d_r=np.int32(d_r),
+                  clip_heads=np.bool_(config.clipping != "none"),
+                  ungrounded=np.bool_(config.clipping == "ungrounded"),
+                  real_state_full=np.bool_(config.depth_weighting == "real_state_full"),
+                  encoder_model_gradients=np.bool_(config.encoder_model_gradients),
+                  standardize_reward_target=np.bool_(config.reward_target == "standardized"))
     return HyperParams(**values)
+
+
+def agent_seeds(first: int, count: int) -> np.ndarray:
+    """[count] uint32 seeds first, first + 1, ...: a program turns seed s into `jax.random.PRNGKey(s)` itself (the
+    same key as from the Python int, which PRNGKey also reads modulo 2**32), so the host compiles nothing for it."""
+    return (np.arange(first, first + count, dtype=np.int64) % 2**32).astype(np.uint32)
 
 
 class ProgramShape(typing.NamedTuple):

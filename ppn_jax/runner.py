@@ -14,12 +14,11 @@ import time
 from typing import Any
 
 import jax
-import jax.numpy as jnp
 import numpy as np
 
 from ppn_jax import analysis, checkpoint, distributed, parallel, rundir, runlog, trace_cache
 from ppn_jax.config import FIELDS, Config, ConfigError, save_yaml
-from ppn_jax.program import hyperparams
+from ppn_jax.program import agent_seeds, hyperparams
 from ppn_jax.trainer import Trainer, make_train
 
 
@@ -63,16 +62,26 @@ class _StopOnSignal:
             signal.signal(s, handler)
 
 
-def _seed_keys(config: Config):
-    return jax.vmap(jax.random.PRNGKey)(np.arange(config.seed, config.seed + config.seeds))
+def _init_program(trainer: Trainer):
+    """The trainer's init over agents, from their seeds ([N] uint32, `agent_seeds`) and hyperparameters."""
+    def init(seed, hp):
+        return trainer.init(jax.random.PRNGKey(seed), hp)
+
+    return jax.vmap(init)
 
 
-def _seed_hyperparams(config: Config):
-    return jax.tree.map(lambda x: jnp.broadcast_to(x, (config.seeds,) + x.shape), hyperparams(config))
+def _init_args(configs: list[Config]):
+    """The init program's arguments for the agents of `configs`, in order: numpy arrays made on the host."""
+    seeds = np.concatenate([agent_seeds(c.seed, c.seeds) for c in configs])
+    per_run = [jax.tree.map(lambda x, n=c.seeds: np.broadcast_to(x, (n,) + x.shape), hyperparams(c)) for c in configs]
+    return seeds, jax.tree.map(lambda *xs: np.concatenate(xs), *per_run)
 
 
-def _stack(trees):
-    return trees[0] if len(trees) == 1 else jax.tree.map(lambda *xs: jnp.concatenate(xs), *trees)
+def _stack_on_host(trees):
+    """The trees' leaves joined on their agent axis, through host memory: joining device arrays op by op would
+    compile a small program per leaf shape (a hundred or more for an MJX state)."""
+    return trees[0] if len(trees) == 1 else jax.tree.map(lambda *xs: np.concatenate([np.asarray(x) for x in xs]),
+                                                         *trees)
 
 
 def _restore(trainer: Trainer, config: Config, run_dir: str, layout: parallel.Plan, names: str | None):
@@ -81,8 +90,8 @@ def _restore(trainer: Trainer, config: Config, run_dir: str, layout: parallel.Pl
     iteration = checkpoint.latest_iteration(run_dir)
     meta = checkpoint.read_meta(run_dir, iteration)
     checkpoint.check_compatible(meta, config, trainer.obs_size, trainer.action_size, run_dir)
-    abstract = trace_cache.output_shape(jax.vmap(trainer.init), (_seed_keys(config), _seed_hyperparams(config)),
-                                        names and f"init\n{names}", out_shardings=parallel.everywhere(layout))
+    abstract = trace_cache.output_shape(_init_program(trainer), _init_args([config]), names and f"init\n{names}",
+                                        out_shardings=parallel.everywhere(layout))
     return checkpoint.restore_state(run_dir, iteration, parallel.replicated(layout, abstract)), iteration
 
 
@@ -96,8 +105,12 @@ class _Member:
         self.rows = runlog.read_metrics(self.writer.path) if os.path.exists(self.writer.path) else []
 
     def take(self, tree):
-        """This run's part of a stacked tree (leaves [agents, ...])."""
-        return tree if self.whole else jax.tree.map(lambda x: x[self.agents], tree)
+        """This run's part of a stacked tree (leaves [agents, ...]), on the host where the tree is on this process's
+        devices: slicing device arrays would compile a small program per leaf shape."""
+        if self.whole:
+            return tree
+        return jax.tree.map(
+            lambda x: (np.asarray(x) if getattr(x, "is_fully_addressable", True) else x)[self.agents], tree)
 
     def close(self) -> None:
         self.writer.close()
@@ -179,8 +192,9 @@ def _check_length(config: Config, run_dir: str, iteration: int) -> None:
 
 def _start_states(trainer: Trainer, configs: list[Config], resume_dirs: list[str | None], layout,
                   names: str | None):
-    """(each run's starting state, the iteration they share): fresh runs initialised, resumed ones restored and
-    verified. Writes nothing: a damaged checkpoint or a refused resume leaves every directory as it was."""
+    """(the runs' starting state, their agents stacked in the runs' order, and the iteration they share): fresh runs
+    initialised, resumed ones restored and verified. Writes nothing: a damaged checkpoint or a refused resume leaves
+    every directory as it was."""
     restored = {d: _restore(trainer, c, d, layout, names) for c, d in zip(configs, resume_dirs, strict=True) if d}
     for config, resume_dir in zip(configs, resume_dirs, strict=True):
         if resume_dir is not None:
@@ -192,19 +206,21 @@ def _start_states(trainer: Trainer, configs: list[Config], resume_dirs: list[str
                           "them apart.")
     fresh = [c for c, r in zip(configs, resume_dirs, strict=True) if r is None]
     if fresh:
-        args = (jnp.concatenate([_seed_keys(c) for c in fresh]), _stack([_seed_hyperparams(c) for c in fresh]))
-        init = trace_cache.compile_program(jax.vmap(trainer.init), args, names and f"init\n{names}",
+        args = _init_args(fresh)
+        init = trace_cache.compile_program(_init_program(trainer), args, names and f"init\n{names}",
                                            out_shardings=parallel.everywhere(layout))
         initial = init.call(*args)
+        if len(fresh) == len(configs):
+            return initial, 0
     states, first_fresh = [], 0
     for config, resume_dir in zip(configs, resume_dirs, strict=True):
         if resume_dir is None:
             agents = slice(first_fresh, first_fresh + config.seeds)
-            states.append(initial if len(fresh) == 1 else jax.tree.map(lambda x, a=agents: x[a], initial))
+            states.append(jax.tree.map(lambda x, a=agents: np.asarray(x)[a], initial))
             first_fresh += config.seeds
         else:
             states.append(restored[resume_dir][0])
-    return states, saved.pop()
+    return _stack_on_host(states), saved.pop()
 
 
 def _prepare_dirs(configs: list[Config], resume_dirs: list[str | None], dirs: list[str], iteration: int) -> None:
@@ -247,25 +263,25 @@ def train_runs(configs: list[Config], resume_dirs: list[str | None] | None = Non
         locks = _claim(configs, resume_dirs, overwrite)
         run_dirs = [lock.path for lock in locks]
         try:
-            states, done_iterations = _start_states(trainer, configs, resume_dirs, layout, names)
+            state, done_iterations = _start_states(trainer, configs, resume_dirs, layout, names)
             _prepare_dirs(configs, resume_dirs, run_dirs, done_iterations)
         except BaseException:
             for lock, resume_dir in zip(locks, resume_dirs, strict=True):
                 lock.abandon(discard=resume_dir is None)  # a new run's directory goes back to holding nothing
             raise
         try:
-            return _train(trainer, configs, run_dirs, layout, states, done_iterations, start, stop, deadline, names)
+            return _train(trainer, configs, run_dirs, layout, state, done_iterations, start, stop, deadline, names)
         finally:
             for lock in locks:
                 lock.release()
 
 
-def _train(trainer: Trainer, configs: list[Config], run_dirs: list[str], layout, states, done_iterations: int,
+def _train(trainer: Trainer, configs: list[Config], run_dirs: list[str], layout, state, done_iterations: int,
            start: float, stop: _StopOnSignal, deadline: float | None, names: str | None) -> list[dict]:
     """The chunk loop of `train_runs` over prepared, locked run directories, then the runs' summaries."""
     lead = configs[0]
     num_agents = sum(c.seeds for c in configs)
-    state = parallel.place(layout, _stack(states))
+    state = parallel.place(layout, state)
     bounds = np.cumsum([0] + [c.seeds for c in configs])
     _say(f"run director{'y' if len(configs) == 1 else 'ies'} {', '.join(run_dirs)}; {layout.describe()}")
     _say(f"compiling the training program ({num_agents} agents; tens of seconds on a CPU, a minute or two for a "
@@ -411,11 +427,10 @@ def evaluate_final(trainer: Trainer, config: Config, state, own_env: bool) -> di
     from ppn_jax.evaluate import program_names, run_seeds
     from ppn_jax.trainer import current_log_std
 
-    keys = jax.vmap(jax.random.PRNGKey)(np.arange(config.seeds) + 10_000 + config.seed)
     results = run_seeds(
         trainer.env, trainer.network, state.params["net"],
         state.obs_stats if config.normalize_observations else None,
-        jax.vmap(lambda s: current_log_std(config, s)[1])(state), state.hparams.obs_clip, keys,
+        current_log_std(config, state, np)[1], state.hparams.obs_clip, agent_seeds(config.seed + 10_000, config.seeds),
         None if own_env else program_names(config),
         num_episodes=config.eval_episodes, episode_length=config.episode_length, deterministic=True,
     )

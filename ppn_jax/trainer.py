@@ -64,10 +64,11 @@ class Trainer(NamedTuple):
     train: Callable  # (key, hparams=None) -> (TrainState, IterationMetrics [num_iterations])
 
 
-def current_log_std(config: Config, state: TrainState) -> tuple[jax.Array, jax.Array]:
-    """(the schedule's log-std at the agent's env steps, the log-std the policy acts with now [A] or [])."""
+def current_log_std(config: Config, state: TrainState, xp=jnp) -> tuple[jax.Array, jax.Array]:
+    """(the schedule's log-std at the agent's env steps, the log-std the policy acts with now [A] or []); of a
+    stacked state, with a leading agent axis. xp=numpy reads it on the host without compiling anything."""
     hp = state.hparams
-    scheduled = distribution.scheduled_log_std(state.env_steps, config.total_steps, hp.sigma_start, hp.sigma_end)
+    scheduled = distribution.scheduled_log_std(state.env_steps, config.total_steps, hp.sigma_start, hp.sigma_end, xp)
     return scheduled, state.params.get("log_std", scheduled)
 
 

@@ -1,5 +1,6 @@
-"""One persistent XLA compilation cache for the whole test session, this process and the commands it starts; and
-the slowest test files first, so that pytest-xdist's two workers finish together.
+"""One persistent XLA compilation cache for the whole test session, this process and the commands it starts; the
+slowest test files first, so that pytest-xdist's two workers finish together; and a fixture that records which
+programs JAX compiles.
 
 Many tests run the same small programs again (the toy task's training chunk through a dozen `train.py`
 subprocesses, an MJX task's reset and step); each compiles once and later processes load it. The cache is a fresh
@@ -8,9 +9,13 @@ inherit the folder from the controller process, which loads this file first.
 """
 
 import atexit
+import contextlib
+import logging
 import os
 import shutil
 import tempfile
+
+import pytest
 
 if "JAX_COMPILATION_CACHE_DIR" not in os.environ:  # set before jax is imported; subprocesses inherit it
     _cache = tempfile.mkdtemp(prefix="ppn_jax_tests_xla_cache_")
@@ -28,6 +33,38 @@ if "JAX_COMPILATION_CACHE_DIR" not in os.environ:  # set before jax is imported;
 SLOW_FILES = ("test_gym_tasks.py", "test_multiprocess.py", "test_checkpoint.py", "test_bench.py", "test_trainer.py",
               "test_command.py", "test_parallel.py", "test_losses.py", "test_tasks.py", "test_faults.py",
               "test_notebooks.py", "test_envs.py")
+
+
+@pytest.fixture
+def compiled_programs():
+    """A context manager that records the names of the programs JAX compiles within it ("Compiling jit(NAME) ..."
+    of `jax.log_compiles`) into the list it yields."""
+    import jax
+
+    @contextlib.contextmanager
+    def record():
+        names = []
+
+        class Record(logging.Filter):
+            def filter(self, record):
+                message = record.getMessage()
+                if message.startswith("Compiling "):
+                    names.append(message.split("(", 1)[1].split(")", 1)[0])
+                return False  # recorded, not printed
+
+        logger, quiet = logging.getLogger("jax._src.interpreters.pxla"), Record()
+        logger.addFilter(quiet)
+        dispatch = logging.getLogger("jax._src.dispatch")
+        level = dispatch.level
+        dispatch.setLevel(logging.ERROR)  # its "Finished tracing ..." lines, also on under log_compiles
+        try:
+            with jax.log_compiles(True):
+                yield names
+        finally:
+            logger.removeFilter(quiet)
+            dispatch.setLevel(level)
+
+    return record
 
 
 def pytest_collection_modifyitems(items):

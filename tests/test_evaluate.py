@@ -8,6 +8,7 @@ import pytest
 from ppn_jax import core, envs, evaluate, tasks
 from ppn_jax.evaluate import make_planner, run_episodes
 from ppn_jax.networks import make_network
+from ppn_jax.program import agent_seeds
 
 OBS, ACT, D = 3, 2, 4
 
@@ -86,13 +87,14 @@ def test_run_seeds_compiles_once_for_many_runs_of_one_task():
     seeds = 3
     params = jax.vmap(lambda k: net.init(k, jnp.zeros(envs.observation_size(env)), jnp.zeros(2)))(
         jax.random.split(jax.random.PRNGKey(0), seeds))
-    keys = jax.random.split(jax.random.PRNGKey(1), seeds)
+    seeds_ = agent_seeds(7, seeds)
     options = dict(mode="trajectory", depth=2, num_episodes=4, episode_length=30)
     before = len(evaluate._PROGRAMS)
-    first = evaluate.run_seeds(env, net, params, None, jnp.zeros((seeds, 2)), jnp.full(seeds, 10.0), keys, **options)
+    first = evaluate.run_seeds(env, net, params, None, jnp.zeros((seeds, 2)), jnp.full(seeds, 10.0), seeds_, **options)
     other = jax.tree.map(lambda x: x + 0.1, params)
-    second = evaluate.run_seeds(env, net, other, None, jnp.zeros((seeds, 2)), jnp.full(seeds, 10.0), keys, **options)
+    second = evaluate.run_seeds(env, net, other, None, jnp.zeros((seeds, 2)), jnp.full(seeds, 10.0), seeds_, **options)
     assert len(evaluate._PROGRAMS) == before + 1
     assert first.returns.shape == second.returns.shape == (seeds, 4)
-    expected = run_episodes(env, net, jax.tree.map(lambda x: x[1], other), None, jnp.zeros(2), keys[1], **options)
+    expected = run_episodes(env, net, jax.tree.map(lambda x: x[1], other), None, jnp.zeros(2), jax.random.PRNGKey(8),
+                            **options)  # seed 8: the second of 7, 8, 9
     np.testing.assert_allclose(second.returns[1], expected.returns, rtol=1e-5)

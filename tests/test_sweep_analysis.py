@@ -27,13 +27,14 @@ def write_spec(tmp_path):
     return str(path)
 
 
-def test_sweep_stops_in_time_resumes_and_skips_finished_runs(tmp_path, capsys):
+def test_sweep_stops_in_time_resumes_and_skips_finished_runs(tmp_path, capsys, compiled_programs):
     spec_path = write_spec(tmp_path)
     spec, configs = sweep.load_spec(spec_path)
     assert [c.run_name for c in configs] == ["toy_balance_ppo2", "toy_balance_ppn_d2"]
     assert sweep.program_groups(configs) == [configs]  # PPO2 and PPN d=2 of one task share one program
     assert sweep.program_groups(configs, share_programs=False) == [[c] for c in configs]
-    assert sweep.main([spec_path, "--minutes", "0.001"]) == 0  # the deadline passes while the program compiles
+    with compiled_programs() as started:
+        assert sweep.main([spec_path, "--minutes", "0.001"]) == 0  # the deadline passes while the program compiles
     out, err = capsys.readouterr()
     assert out.split()[-4:] == ["toy_balance_ppo2", "stopped", "toy_balance_ppn_d2", "stopped"]
     # One command resumes both in one program again; the runner's per-run `train.py --resume` hint would split them.
@@ -42,8 +43,14 @@ def test_sweep_stops_in_time_resumes_and_skips_finished_runs(tmp_path, capsys):
     run_dirs = [os.path.join(c.run_dir, c.run_name) for c in configs]
     assert [checkpoint.saved_iterations(d) for d in run_dirs] == [[2], [2]]
 
-    status = sweep.run_sweep(spec, configs)
+    with compiled_programs() as names:
+        status = sweep.run_sweep(spec, configs)
     assert status == {"toy_balance_ppo2": "finished", "toy_balance_ppn_d2": "finished"}
+    # Started and resumed together, the runs' states are joined, split and saved on the host: JAX compiles the init,
+    # the training chunk and the evaluations, and no small program per leaf of the state (nor for keys or settings).
+    programs = {"init", "laid_out", "one_seed"} | {"flat_fn", "call"}  # as traced; exported and compiled back
+    assert started and set(started) <= programs, started
+    assert names and set(names) <= programs, names
     assert checkpoint.saved_iterations(run_dirs[0])[-1] == 8
     with open(sweep.result_path(spec, configs[0])) as f:
         result = json.load(f)
