@@ -92,7 +92,19 @@ levers: |
      kernel launches, not bytes. Not exact (each
      layer rounds to about 0.4%), so it stays opt-in: the test suite checks that the outputs stay within a few
      percent of float32's and that a short toy run still learns. Measured in the "bfloat16 layers" rows.
-  6. Not built yet: fewer, larger kernels in the transition; selecting only the fields the next step reads when
+  6. *Nothing compiled at a start but the run's programs*: the agents' seeds become keys inside the init and
+     evaluation programs, the settings they carry are numpy scalars, the final evaluation's log-std is read on
+     the host, and runs that share a program have their states joined, split and saved through host memory.
+     Before, each of these was a small eager JAX program compiled at every start (a dozen for any run, and
+     one per leaf shape of the state, a hundred or more for an MJX task, where runs shared a program); the
+     persistent cache does not keep programs that small. Predicted: a fraction of a second per start of one
+     run and a few seconds per shared program of a sweep on a GPU, where each small compile costs tens of
+     milliseconds; nothing during training. The test suite checks that a sweep's start and resume compile
+     nothing but the init, the training chunk and the evaluations (`jax.log_compiles`). brax's own task
+     construction still compiles a few dozen small programs (its `jax.tree.map(jp.array, sys)`), out of reach
+     here. Measured by the cached-start pair:
+     `python train.py --task ant --seeds 15 --total_steps 20480 --eval_episodes 0`, twice.
+  7. Not built yet: fewer, larger kernels in the transition; selecting only the fields the next step reads when
      an episode ends (not exact: brax's tasks read derived fields of the state before a step).
 many_gpus: |
   ## Many GPUs
