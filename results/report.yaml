@@ -21,6 +21,16 @@ paper_after: |
   inverted_pendulum (all at its cap), behind in mean within noise on walker2d and inverted_double_pendulum, and
   behind significantly on hopper, at both depths, and on humanoid at d=1. The hopper section below finds what
   explains the hopper gap.
+gym_paper: |
+  The same comparison on Gymnasium's own -v4 tasks, the successors of the paper's -v2 tasks (same models,
+  observations, rewards and termination; `gym/` tasks in the guide), beside the paper's PPN and OpenAI
+  baselines' published PPO2 at 1M steps. Each task runs as its `:newton4` variant (the solver stopped after 4
+  iterations, as in brax's ports), which agrees with Gymnasium step by step as closely as the model's own
+  settings do on every task but walker2d (docs/benchmarks.md). A task without a row has no results yet.
+gym_paper_after: |
+  On inverted_double_pendulum, all three are above the paper's PPN and, in mean, above baselines' PPO2; PPN at
+  both depths is ahead of PPO2 in mean with a smaller spread, not significantly with 5 seeds, and every PPN seed
+  ends above baselines' PPO2.
 experiments:
   baseline:
     title: "The baseline comparison: PPO2, PPN d=1, PPN d=2"
@@ -137,6 +147,19 @@ experiments:
       d = 2 and less with every further step of depth, and repeating one action keeps much less: the model plans,
       and its plans decay with length. Walker2d forgives a repeated action over two steps, so d = 2 hardly tests
       the model there.
+  gym_baseline:
+    title: "The baseline comparison on Gymnasium's tasks"
+    question: |
+      PPO2, PPN d=1 and PPN d=2 on the `gym/` tasks (each as its `:newton4` variant), 15 seeds (5 on
+      InvertedDoublePendulum), 1M steps, the paper's settings.
+    commands:
+      - python -m ppn_jax.sweep configs/sweeps/gym_baseline.yaml
+    machines: >-
+      gym/InvertedDoublePendulum-v4: CPU with mujoco and mujoco-mjx 4.1.0 and gymnasium 1.4.0, its three runs in
+      one program.
+    findings: |
+      Every seed's final policy reaches the episode's cap in the deterministic evaluation, PPO2's as well: the
+      training returns, which include the sampling noise, are what separates the three.
   ppn_check_983k:
     title: "A first check on hopper, PPO2 and PPN d=2 at 983K steps"
     question: |
