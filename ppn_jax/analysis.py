@@ -211,7 +211,7 @@ def plot_experiment(results: list[dict[str, Any]], path: str) -> None:
             grid, mean, std = mean_curve(r)
             ax.plot(grid, mean, label=variant(r), color=colour[variant(r)])
             ax.fill_between(grid, mean - std, mean + std, alpha=0.2, color=colour[variant(r)])
-        ax.set_title(task)
+        ax.set_title(task, **({} if len(task) < 28 else {"fontsize": "small"}))  # gym/NAME-v4:variant is long
         ax.set_xlabel("env steps")
         ax.set_ylabel("return")
         ax.legend(fontsize=7)
