@@ -14,6 +14,7 @@ import time
 from typing import Any
 
 import jax
+import jax.numpy as jnp
 import numpy as np
 
 from ppn_jax import analysis, checkpoint, distributed, parallel, rundir, runlog, trace_cache
@@ -427,10 +428,13 @@ def evaluate_final(trainer: Trainer, config: Config, state, own_env: bool) -> di
     from ppn_jax.evaluate import program_names, run_seeds
     from ppn_jax.trainer import current_log_std
 
+    # The log-std read on the host where this process holds the whole state (no small program to compile for it);
+    # a state spread over processes computes it as a global array.
+    xp = np if state.env_steps.is_fully_addressable else jnp
     results = run_seeds(
         trainer.env, trainer.network, state.params["net"],
         state.obs_stats if config.normalize_observations else None,
-        current_log_std(config, state, np)[1], state.hparams.obs_clip, agent_seeds(config.seed + 10_000, config.seeds),
+        current_log_std(config, state, xp)[1], state.hparams.obs_clip, agent_seeds(config.seed + 10_000, config.seeds),
         None if own_env else program_names(config),
         num_episodes=config.eval_episodes, episode_length=config.episode_length, deterministic=True,
     )
