@@ -430,7 +430,7 @@ def evaluate_final(trainer: Trainer, config: Config, state, own_env: bool) -> di
 
     # The log-std read on the host where this process holds the whole state (no small program to compile for it);
     # a state spread over processes computes it as a global array.
-    xp = np if state.env_steps.is_fully_addressable else jnp
+    xp = np if getattr(state.env_steps, "is_fully_addressable", True) else jnp
     results = run_seeds(
         trainer.env, trainer.network, state.params["net"],
         state.obs_stats if config.normalize_observations else None,
