@@ -96,6 +96,17 @@ def _restore(trainer: Trainer, config: Config, run_dir: str, layout: parallel.Pl
     return checkpoint.restore_state(run_dir, iteration, parallel.replicated(layout, abstract)), iteration
 
 
+def _held_here(x) -> bool:
+    """Whether this process holds all of `x` (numpy, or a jax array on this process's devices only)."""
+    return getattr(x, "is_fully_addressable", True)
+
+
+def _on_host(tree):
+    """The tree's leaves that this process holds whole, as numpy (one copy, for several runs to slice); leaves
+    spread over processes stay as they are."""
+    return jax.tree.map(lambda x: np.asarray(x) if _held_here(x) else x, tree)
+
+
 class _Member:
     """One run of a (possibly shared) program: its agents are `agents` of the stacked agent axis."""
 
@@ -106,12 +117,9 @@ class _Member:
         self.rows = runlog.read_metrics(self.writer.path) if os.path.exists(self.writer.path) else []
 
     def take(self, tree):
-        """This run's part of a stacked tree (leaves [agents, ...]), on the host where the tree is on this process's
-        devices: slicing device arrays would compile a small program per leaf shape."""
-        if self.whole:
-            return tree
-        return jax.tree.map(
-            lambda x: (np.asarray(x) if getattr(x, "is_fully_addressable", True) else x)[self.agents], tree)
+        """This run's part of a stacked tree (leaves [agents, ...]); pass the tree through `_on_host` first, once
+        for all runs: slicing device arrays would compile a small program per leaf shape."""
+        return tree if self.whole else jax.tree.map(lambda x: x[self.agents], tree)
 
     def close(self) -> None:
         self.writer.close()
@@ -299,12 +307,17 @@ def _train(trainer: Trainer, configs: list[Config], run_dirs: list[str], layout,
         for k, (config, run_dir) in enumerate(zip(configs, run_dirs, strict=True)):
             members.append(_Member(config, run_dir, slice(bounds[k], bounds[k + 1]), len(configs) == 1))
 
-    def save(iteration: int) -> None:
+    def shared(tree):
+        """`tree` ready for `_Member.take`: copied to the host once where several runs share it."""
+        return tree if len(members) == 1 else _on_host(tree)
+
+    def save(iteration: int, savers: list[_Member]) -> None:
         saved = time.time()
-        for m in members:
-            m.saver.save(iteration, m.take(state), checkpoint.describe(m.config, *sizes, iteration))
+        whole = shared(state)
+        for m in savers:
+            m.saver.save(iteration, m.take(whole), checkpoint.describe(m.config, *sizes, iteration))
         _say(f"checkpoint {iteration} saved in {time.time() - saved:.2f}s "
-             f"({sum(checkpoint.size_bytes(m.run_dir, iteration) for m in members) / 2**20:.1f} MiB)")
+             f"({sum(checkpoint.size_bytes(m.run_dir, iteration) for m in savers) / 2**20:.1f} MiB)")
 
     def interrupted(iteration: int) -> RunInterrupted:
         return RunInterrupted(stop.signal_name, iteration, [m.run_dir for m in members])
@@ -315,7 +328,7 @@ def _train(trainer: Trainer, configs: list[Config], run_dirs: list[str], layout,
     try:
         if stop.signal_name:
             if any(done_iterations not in checkpoint.saved_iterations(d) for d in run_dirs):
-                save(done_iterations)
+                save(done_iterations, members)
             raise interrupted(done_iterations)
         per_chunk = lead.iterations_per_chunk
         for c in range(done_iterations // per_chunk, lead.num_chunks):
@@ -333,8 +346,7 @@ def _train(trainer: Trainer, configs: list[Config], run_dirs: list[str], layout,
             failed = [m for m in members if failures[m]]
             if failed:
                 healthy = [m for m in members if m not in failed]
-                for m in healthy:  # their agents are fine: they can go on from here without the failed run
-                    m.saver.save(iteration, m.take(state), checkpoint.describe(m.config, *sizes, iteration))
+                save(iteration, healthy)  # their agents are fine: they can go on from here without the failed run
                 raise NonFiniteError(failures[failed[0]] + (
                     f" The other runs of its program ({', '.join(m.run_dir for m in healthy)}) were finite and saved "
                     f"iteration {iteration}." if healthy else ""), failed[0].run_dir)
@@ -344,7 +356,7 @@ def _train(trainer: Trainer, configs: list[Config], run_dirs: list[str], layout,
             if distributed.any_process(bool(stop.signal_name)) and not stop.signal_name:
                 stop.signal_name = "another process's stop"  # every process saves the same iteration
             if last or stop.signal_name or (lead.checkpoint_every and iteration % lead.checkpoint_every == 0):
-                save(iteration)
+                save(iteration, members)
             steps = iteration * lead.batch_size
             recent = list(runlog.final_returns(members[0].rows, last=3).values())
             progress.update(steps, (steps - done_iterations * lead.batch_size) * num_agents / elapsed,
@@ -361,6 +373,7 @@ def _train(trainer: Trainer, configs: list[Config], run_dirs: list[str], layout,
     train_s = time.time() - train_start
     steps = (lead.num_iterations - done_iterations) * lead.batch_size
     summaries = []
+    final = shared(state) if any(m.config.eval_episodes for m in members) else None
     for m in members:
         summary = _summary(m.config, m.run_dir, m.rows, compile_s, train_s, steps * m.config.seeds)
         summary["trained_from_iteration"] = done_iterations  # a resumed run's train_s and sps cover only this part
@@ -368,7 +381,7 @@ def _train(trainer: Trainer, configs: list[Config], run_dirs: list[str], layout,
             summary["program_sps"] = round(steps * num_agents / max(train_s, 1e-9), 1)
             summary["shared_program_with"] = [o.run_dir for o in members if o is not m]
         if m.config.eval_episodes:
-            summary.update(evaluate_final(trainer, m.config, m.take(state), names is None))
+            summary.update(evaluate_final(trainer, m.config, m.take(final), names is None))
         if jax.process_index() == 0:
             try:
                 runlog.write_json(os.path.join(m.run_dir, "summary.json"), summary, indent=2)
@@ -430,7 +443,7 @@ def evaluate_final(trainer: Trainer, config: Config, state, own_env: bool) -> di
 
     # The log-std read on the host where this process holds the whole state (no small program to compile for it);
     # a state spread over processes computes it as a global array.
-    xp = np if getattr(state.env_steps, "is_fully_addressable", True) else jnp
+    xp = np if _held_here(state.env_steps) else jnp
     results = run_seeds(
         trainer.env, trainer.network, state.params["net"],
         state.obs_stats if config.normalize_observations else None,
