@@ -12,11 +12,12 @@ ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 
 
 @pytest.fixture(scope="module")
-def hopper_run(tmp_path_factory):
-    """A short 2-seed hopper PPN d=2 run through the command (one MJX compile, shared by the tests below)."""
+def pendulum_run(tmp_path_factory):
+    """A short 2-seed inverted-pendulum PPN d=2 run through the command (one MJX compile, shared by the tests below;
+    the smallest brax task, so the compile stays short on a CPU)."""
     folder = tmp_path_factory.mktemp("command")
     result = subprocess.run(
-        [sys.executable, os.path.join(ROOT, "train.py"), "--config", os.path.join(ROOT, "configs/hopper_ppn_d2.yaml"),
+        [sys.executable, os.path.join(ROOT, "train.py"), "--config", os.path.join(ROOT, "configs/inverted_pendulum_ppn_d2.yaml"),
          "--total_steps", "4096", "--iterations_per_chunk", "1", "--num_envs", "16", "--num_minibatches", "4",
          "--seeds", "2", "--seed", "5", "--episode_length", "200", "--run_dir", str(folder), "--run_name", "run",
          "--tensorboard", "true"],
@@ -43,16 +44,16 @@ def scalar_tags(folder):
     return tags
 
 
-def test_train_command_writes_the_run_directory(hopper_run):
-    run = hopper_run
+def test_train_command_writes_the_run_directory(pendulum_run):
+    run = pendulum_run
     config = yaml.safe_load((run / "config.yaml").read_text())
-    assert config["task"] == "hopper" and config["depth"] == 2 and config["seeds"] == 2
+    assert config["task"] == "inverted_pendulum" and config["depth"] == 2 and config["seeds"] == 2
     rows = [json.loads(line) for line in (run / "metrics.jsonl").read_text().splitlines()]
     assert [(r["iteration"], r["seed"]) for r in rows] == [(i, s) for i in range(1, 9) for s in (5, 6)]
     for row in rows:
         assert len(row["policy_loss"]) == 3 and all(v is not None for v in row["value_loss"])
         assert 0.0 <= row["masked_frac"][2] <= 1.0 and row["env_steps"] == 512 * row["iteration"]
-    assert any(r["episode_return"] is not None for r in rows)  # hopper falls early under a random policy
+    assert any(r["episode_return"] is not None for r in rows)  # the pole falls early under a random policy
     summary = json.loads((run / "summary.json").read_text())
     assert set(summary["final_return_by_seed"]) == {"5", "6"} and summary["env_steps"] == 4096
     assert any(name.startswith("events") for name in os.listdir(run / "tensorboard"))
@@ -60,17 +61,17 @@ def test_train_command_writes_the_run_directory(hopper_run):
     assert (run / "learning_curve.png").exists() and "eval_mean_return" in summary
 
 
-def test_evaluate_with_render_writes_html_and_mp4(hopper_run):
+def test_evaluate_with_render_writes_html_and_mp4(pendulum_run):
     """The evaluation command with --render on that run (MuJoCo renders through EGL)."""
-    run = hopper_run
+    run = pendulum_run
     result = subprocess.run([sys.executable, "-m", "ppn_jax.evaluate", str(run), "--episodes", "2", "--render"],
                             capture_output=True, text=True, timeout=900, cwd=ROOT)
     assert result.returncode == 0, result.stderr[-3000:]
     report = json.loads((run / "eval_mpc_d2.json").read_text())
-    assert report["task"] == "hopper" and {k: len(v) for k, v in report["returns_by_seed"].items()} == {"5": 2, "6": 2}
+    assert report["task"] == "inverted_pendulum" and {k: len(v) for k, v in report["returns_by_seed"].items()} == {"5": 2, "6": 2}
     for seed in (5, 6):
         html = (run / f"episode_seed{seed}.html").read_text()
-        assert "<html" in html.lower() and len(html) > 10_000
+        assert "<html" in html.lower() and "new Viewer(" in html and len(html) > 5_000  # the viewer and its system
         mp4 = run / f"episode_seed{seed}.mp4"
         assert mp4.exists(), result.stderr[-2000:]
         assert mp4.read_bytes()[4:8] == b"ftyp"  # an MP4 container
