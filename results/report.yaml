@@ -28,7 +28,10 @@ gym_paper: |
   iterations, as in brax's ports), which agrees with Gymnasium step by step as closely as the model's own
   settings do on every task but walker2d (docs/benchmarks.md). A task without a row has no results yet.
 gym_paper_after: |
-  On inverted_double_pendulum, all three are above the paper's PPN and, in mean, above baselines' PPO2; PPN at
+  On inverted_pendulum, PPO2 and PPN d=2 end every seed at the episode's cap and PPN d=1 all seeds but one,
+  which also falls short in the deterministic evaluation; the paper's PPN is at the cap as well, so the task
+  reproduces the paper but cannot separate the algorithms, and all three are above baselines' PPO2. On
+  inverted_double_pendulum, all three are above the paper's PPN and, in mean, above baselines' PPO2; PPN at
   both depths is ahead of PPO2 in mean with a smaller spread, not significantly with 5 seeds, and every PPN seed
   ends above baselines' PPO2.
 experiments:
@@ -155,11 +158,13 @@ experiments:
     commands:
       - python -m ppn_jax.sweep configs/sweeps/gym_baseline.yaml
     machines: >-
-      gym/InvertedDoublePendulum-v4: CPU with mujoco and mujoco-mjx 4.1.0 and gymnasium 1.4.0, its three runs in
-      one program.
+      gym/InvertedPendulum-v4 and gym/InvertedDoublePendulum-v4: CPU (2 cores) with jax 0.10.2, mujoco and
+      mujoco-mjx 4.1.0 and gymnasium 1.4.0, each task's three runs in one program (45 and 15 agents).
     findings: |
-      Every seed's final policy reaches the episode's cap in the deterministic evaluation, PPO2's as well: the
-      training returns, which include the sampling noise, are what separates the three.
+      On inverted_double_pendulum every seed's final policy reaches the episode's cap in the deterministic
+      evaluation, PPO2's as well: the training returns, which include the sampling noise, are what separates the
+      three. On inverted_pendulum all three reach the cap in training and evaluation, PPN d=1 on all seeds but
+      one.
   ppn_check_983k:
     title: "A first check on hopper, PPO2 and PPN d=2 at 983K steps"
     question: |
