@@ -17,7 +17,8 @@ def pendulum_run(tmp_path_factory):
     the smallest brax task, so the compile stays short on a CPU)."""
     folder = tmp_path_factory.mktemp("command")
     result = subprocess.run(
-        [sys.executable, os.path.join(ROOT, "train.py"), "--config", os.path.join(ROOT, "configs/inverted_pendulum_ppn_d2.yaml"),
+        [sys.executable, os.path.join(ROOT, "train.py"),
+         "--config", os.path.join(ROOT, "configs/inverted_pendulum_ppn_d2.yaml"),
          "--total_steps", "4096", "--iterations_per_chunk", "1", "--num_envs", "16", "--num_minibatches", "4",
          "--seeds", "2", "--seed", "5", "--episode_length", "200", "--run_dir", str(folder), "--run_name", "run",
          "--tensorboard", "true"],
@@ -68,7 +69,8 @@ def test_evaluate_with_render_writes_html_and_mp4(pendulum_run):
                             capture_output=True, text=True, timeout=900, cwd=ROOT)
     assert result.returncode == 0, result.stderr[-3000:]
     report = json.loads((run / "eval_mpc_d2.json").read_text())
-    assert report["task"] == "inverted_pendulum" and {k: len(v) for k, v in report["returns_by_seed"].items()} == {"5": 2, "6": 2}
+    assert report["task"] == "inverted_pendulum"
+    assert {k: len(v) for k, v in report["returns_by_seed"].items()} == {"5": 2, "6": 2}
     for seed in (5, 6):
         html = (run / f"episode_seed{seed}.html").read_text()
         assert "<html" in html.lower() and "new Viewer(" in html and len(html) > 5_000  # the viewer and its system
