@@ -69,6 +69,15 @@ experiments:
       | no model gradients into the encoder | `encoder_model_gradients: false`: depth >= 1 terms train the transition and heads, not the encoder |
       | alpha_r=10, alpha_r=100 | a stronger reward signal (the normalised reward's loss is small) |
       | standardised reward target | `reward_target: standardized`: the reward head predicts the reward standardised over each batch |
+      | no projection (PPO2 and PPN d=2) | `project_states: false`: no unit-length projection of the abstract state, in the encoder or the transition |
+      | squared value loss (PPO2 and PPN d=2) | `regression_loss: squared` instead of Huber |
+
+      The projection and value-loss runs change static fields, so each pair trains in a program of its own. Which
+      PPO2 the paper compared with: its own implementation "with the same hyperparameters as the baselines
+      implementation" without orthogonal initialisation, while Huber losses are named for PPN's implementation
+      only, so its PPO2 most likely kept baselines' squared (clipped) value loss, and baselines' MuJoCo setting
+      of separate policy and value networks (`value_network='copy'`), the baseline comparison's "PPO2 (baselines
+      net)" row.
 
       The second Welch table tests the same runs against the baseline comparison's 15-seed PPO2 and PPN d=2 of
       the same configuration, trained in another program.
@@ -77,7 +86,10 @@ experiments:
         python -m ppn_jax.sweep configs/sweeps/hopper_gap.yaml --only hopper_ppo2 hopper_ppn_d2
         hopper_ppn_dpi1_dv0_dr1 hopper_ppn_d1_av1 hopper_ppn_dpi1_dv2_dr2 hopper_ppn_d2_realfull
         hopper_ppn_d2_encstop hopper_ppn_d2_ar10 hopper_ppn_d2_ar100 hopper_ppn_d2_rstd
-    machines: H200, all 50 agents in one program (each result's summary holds the program's compile and training
+      - python -m ppn_jax.sweep configs/sweeps/hopper_gap.yaml --only hopper_ppo2_noproj hopper_ppn_d2_noproj
+    machines: >-
+      H200, the 50 agents of the first command in one program; the projection-off pair: CPU with mujoco and
+      mujoco-mjx 4.1.0, 10 agents in one program (each result's summary holds its program's compile and training
       time).
     controls_from: baseline
     findings: |
@@ -95,8 +107,12 @@ experiments:
         d=2 in mean, alpha_r of 100 level, none significantly. The reward head alone added to PPO2's terms lands at
         PPN d=2's level, below the 15-seed PPO2: the auxiliary reward loss on the shared encoder does not help this
         task by itself.
-      - The spec's runs that change static fields (squared value loss for PPO2 and PPN, the projection off) train
-        in programs of their own and have no results yet.
+      - **The unit-length projection holds PPO2 back, not PPN.** Without it PPO2 is ahead of its 5-seed control
+        in mean (not significantly), close to the baselines-network PPO2 of the baseline comparison, and ahead of
+        both PPN d=2 controls significantly; PPN d=2 without it is level with PPN d=2. So the gap widens when the
+        projection goes: the shared network's projection costs PPO2 on hopper, and the real state's weight, not
+        the network, is what costs PPN.
+      - The squared-value-loss pair has no results yet.
   clipping:
     title: "Grounded vs ungrounded clipping, PPN d=2"
     question: |
