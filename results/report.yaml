@@ -192,6 +192,19 @@ experiments:
     findings: |
       Both learn to hop; PPO2 is ahead in mean, within noise, as the baseline comparison later confirmed with
       more seeds.
+  more_tasks:
+    title: "Beyond the paper's tasks: PPO2 and PPN d=2"
+    question: |
+      The paper's comparison on tasks it did not run: brax's reacher and pusher and two of MuJoCo Playground's
+      DM Control Suite tasks (CartpoleSwingup, CheetahRun), 5 seeds, 1M steps, the paper's hyperparameters. A
+      task without a row has no results yet.
+    commands:
+      - python -m ppn_jax.sweep configs/sweeps/more_tasks.yaml --only reacher_ppo2 reacher_ppn_d2
+    machines: "reacher: CPU with mujoco and mujoco-mjx 4.1.0, both runs in one program."
+    findings: |
+      On reacher both learn: the training return rises over the whole run (the figure), and the deterministic
+      evaluation, without the exploration noise, scores far above it. PPO2 is ahead of PPN d=2 significantly in
+      training return, and in mean in the evaluation, with small spreads for both.
   smoke:
     title: "Smoke sweep on the toy task"
     question: |
