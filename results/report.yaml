@@ -72,12 +72,12 @@ experiments:
       | no projection (PPO2 and PPN d=2) | `project_states: false`: no unit-length projection of the abstract state, in the encoder or the transition |
       | squared value loss (PPO2 and PPN d=2) | `regression_loss: squared` instead of Huber |
 
-      The projection and value-loss runs change static fields, so each pair trains in a program of its own. Which
-      PPO2 the paper compared with: its own implementation "with the same hyperparameters as the baselines
-      implementation" without orthogonal initialisation, while Huber losses are named for PPN's implementation
-      only, so its PPO2 most likely kept baselines' squared (clipped) value loss, and baselines' MuJoCo setting
-      of separate policy and value networks (`value_network='copy'`), the baseline comparison's "PPO2 (baselines
-      net)" row.
+      The projection and value-loss runs change static fields, so each pair trains in a program of its own and is
+      tested against the controls of the first program. Which PPO2 the paper compared with: its own implementation
+      "with the same hyperparameters as the baselines implementation" without orthogonal initialisation, while
+      Huber losses are named for PPN's implementation only, so its PPO2 most likely kept baselines' squared
+      (clipped) value loss, and baselines' MuJoCo setting of separate policy and value networks
+      (`value_network='copy'`), the baseline comparison's "PPO2 (baselines net)" row.
 
       The second Welch table tests the same runs against the baseline comparison's 15-seed PPO2 and PPN d=2 of
       the same configuration, trained in another program.
