@@ -30,6 +30,7 @@ COLUMNS = ("task", "algo", "depth", "clipping", "seeds", "steps", "mean_return",
 
 
 def load_results(folder: str) -> list[dict[str, Any]]:
+    """Every result under `folder`, with a run's seed parts (`<run>_seedS`) merged into it (`merge_seed_parts`)."""
     results = []
     for path in sorted(glob.glob(os.path.join(folder, "*", "*.json"))):
         with open(path) as f:
@@ -37,7 +38,48 @@ def load_results(folder: str) -> list[dict[str, Any]]:
         result["experiment"] = os.path.basename(os.path.dirname(path))
         result["run"] = os.path.splitext(os.path.basename(path))[0]
         results.append(result)
-    return results
+    return merge_seed_parts(results)
+
+
+class SeedPartError(ValueError):
+    """A `<run>_seedS` result that cannot be merged into its run (one sentence)."""
+
+
+SEED_PART = re.compile(r"^(?P<run>.+)_seed(?P<seed>[0-9]+)$")
+PER_SEED = ("final_return_by_seed", "eval_return_by_seed", "curves")
+
+
+def merge_seed_parts(results: list[dict[str, Any]]) -> list[dict[str, Any]]:
+    """Results of one run trained in parts, `<run>` from seed 0 and `<run>_seedS` from seed S, as one result.
+
+    The parts' per-seed values are joined (seed keys are the agents' seeds, so they are disjoint); `seeds` is the
+    sum; an evaluation or ablation counts only where every part has it. Each part's summary is kept in `parts`. A
+    part whose run is missing, or that differs from it in anything but its seeds, raises SeedPartError.
+    """
+    by_name = {(r["experiment"], r["run"]): r for r in results}
+    merged: dict[tuple[str, str], dict[str, Any]] = {}
+    for r in results:
+        match = SEED_PART.match(r["run"])
+        if not match:
+            continue
+        key = (r["experiment"], match["run"])
+        if key not in by_name:
+            raise SeedPartError(f"{r['experiment']}/{r['run']} adds seeds to {match['run']}, which has no result.")
+        base = merged.setdefault(key, {**by_name[key], "parts": [by_name[key].get("summary")]})
+        same = ("task", "algo", "depths", "clipping", "network", "options", "steps")
+        if any(base.get(k) != r.get(k) for k in same) or set(base["final_return_by_seed"]) & set(
+                r["final_return_by_seed"]):
+            raise SeedPartError(f"{r['experiment']}/{r['run']} is not more seeds of {match['run']}: it differs in "
+                             "settings or repeats a seed.")
+        for field in PER_SEED:
+            base[field] = None if base.get(field) is None or r.get(field) is None else {**base[field], **r[field]}
+        if base.get("ablation") is not None:
+            base["ablation"] = {mode: {**seeds, **r["ablation"][mode]} for mode, seeds in base["ablation"].items()
+                                if mode in (r.get("ablation") or {})} or None
+        base["seeds"] += r["seeds"]
+        base["parts"].append(r.get("summary"))
+    parts = {(r["experiment"], r["run"]) for r in results if SEED_PART.match(r["run"])}
+    return [merged.get(key, r) for key, r in ((k, by_name[k]) for k in by_name) if key not in parts]
 
 
 def variant(result: dict[str, Any]) -> str:

@@ -220,7 +220,7 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     try:
         written = analyse(args.results_dir, args.out)
-    except FileNotFoundError as e:
+    except (FileNotFoundError, analysis.SeedPartError) as e:
         print(f"error: {e}", file=sys.stderr)
         return 2
     for name, path in written.items():

@@ -28,6 +28,8 @@ sweep with one sentence and exit code 2 before anything trains.
 Runs of one task that differ only in algorithm, depths, clipping or traced fields (PPO2, PPN d=1 and PPN d=2 of
 the baseline comparison) train side by side in one compiled program: each keeps its own run directory and result,
 and the program costs little more than its deepest run alone while the simulator is latency-bound.
+A run with `seed: S` (agents S, S + 1, ...) is named with `_seedS`: listed beside the same run from seed 0, it adds
+seeds to it, and the analysis merges the two results into one row (`analysis.merge_seed_parts`).
 """
 
 from __future__ import annotations
@@ -69,6 +71,8 @@ def run_name(config: Config) -> str:
         name += f"_{config.network}"
     for field_name, value in options(config).items():
         name += f"_{OPTION_MARKS[field_name][0].format(value)}"
+    if config.seed:  # more seeds of a run already in the spec: its result is merged with the first seeds'
+        name += f"_seed{config.seed}"
     return name
 
 

@@ -143,17 +143,17 @@ def test_sweep_spec_errors(tmp_path):
         sweep.load_spec(str(path))
 
 
-def synthetic(folder, experiment, task, algo, depth, finals, evals=None):
+def synthetic(folder, experiment, task, algo, depth, finals, evals=None, seed=0):
     rng = np.random.default_rng(len(finals))
     curves = {str(k): {"env_steps": [1000, 2000, 3000], "episode_return": list(rng.normal(v / 2, 1, 3))}
-              for k, v in enumerate(finals)}
+              for k, v in enumerate(finals, seed)}
     result = {"task": task, "algo": algo, "depth": depth, "clipping": None if algo == "ppo2" else "grounded",
               "network": "ppn", "seeds": len(finals), "steps": 3000,
-              "final_return_by_seed": {str(k): v for k, v in enumerate(finals)},
-              "eval_return_by_seed": None if evals is None else {str(k): v for k, v in enumerate(evals)},
+              "final_return_by_seed": {str(k): v for k, v in enumerate(finals, seed)},
+              "eval_return_by_seed": None if evals is None else {str(k): v for k, v in enumerate(evals, seed)},
               "curves": curves}
     os.makedirs(folder / experiment, exist_ok=True)
-    name = f"{tasks.slug(task)}_{algo}" + (f"_d{depth}" if depth else "")
+    name = f"{tasks.slug(task)}_{algo}" + (f"_d{depth}" if depth else "") + (f"_seed{seed}" if seed else "")
     (folder / experiment / f"{name}.json").write_text(json.dumps(result))
 
 
@@ -214,11 +214,40 @@ def test_the_gym_baseline_stands_beside_the_paper_and_openai_baselines(tmp_path)
     assert "gym/Ant-v4: a normal fitted to the seeds' final returns" in page  # the paper's CDF, on its successor
 
 
+def test_more_seeds_of_a_run_merge_into_its_row(tmp_path, capsys):
+    """A run trained again from seed 5 (`<run>_seed5`) is one row of 10 seeds: statistics, tests and curves."""
+    results = tmp_path / "results"
+    first, more = [1000.0, 1200.0, 900.0, 1100.0, 1300.0], [800.0, 1500.0, 1000.0, 1250.0, 950.0]
+    synthetic(results, "gap", "hopper", "ppo2", None, first, evals=[1.0] * 5)
+    synthetic(results, "gap", "hopper", "ppo2", None, more, seed=5)
+    synthetic(results, "gap", "hopper", "ppn", 2, [700.0, 900.0, 800.0])
+    config = dataclasses.replace(sweep.load_spec(write_spec(tmp_path))[1][0], seed=5)
+    assert sweep.run_name(config) == "toy_balance_ppo2_seed5"
+
+    merged = analysis.load_results(str(results))
+    ppo2 = next(r for r in merged if r["algo"] == "ppo2")
+    assert len(merged) == 2 and ppo2["seeds"] == 10 and ppo2["run"] == "hopper_ppo2"
+    assert sorted(ppo2["final_return_by_seed"], key=int) == [str(k) for k in range(10)]
+    assert sorted(ppo2["curves"], key=int) == [str(k) for k in range(10)]
+    assert ppo2["eval_return_by_seed"] is None  # the second part made no evaluation
+    table = "\n".join(analysis.comparison_table(merged))
+    p = stats.ttest_ind([700.0, 900.0, 800.0], first + more, equal_var=False).pvalue
+    assert f"| hopper | PPN d=2 | 800.0 +- 81.6 [3] | {p:.3f} |" in table
+    assert f"| hopper | PPO2 | {np.mean(first + more):.1f} +- {np.std(first + more):.1f} [10] |" in table
+
+    synthetic(results, "gap", "hopper", "ppn", 2, [1.0, 2.0], seed=2)  # seed 2 is already there
+    with pytest.raises(analysis.SeedPartError, match="hopper_ppn_d2_seed2 is not more seeds of hopper_ppn_d2"):
+        analysis.load_results(str(results))
+    os.remove(results / "gap" / "hopper_ppn_d2.json")
+    assert report.main([str(results), "--out", str(tmp_path / "docs")]) == 2  # one sentence, no report
+    assert "adds seeds to hopper_ppn_d2, which has no result" in capsys.readouterr().err
+
+
 def test_shipped_sweep_specs_load():
     folder = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), "configs", "sweeps")
     counts = {name: len(sweep.load_spec(os.path.join(folder, name))[1]) for name in sorted(os.listdir(folder))}
     assert counts == {"baseline.yaml": 24, "baseline_network.yaml": 8, "clipping.yaml": 16, "depth.yaml": 8,
-                      "heads.yaml": 4, "ppn_check.yaml": 4, "smoke.yaml": 3, "hopper_gap.yaml": 14,
+                      "heads.yaml": 4, "ppn_check.yaml": 4, "smoke.yaml": 3, "hopper_gap.yaml": 28,
                       "baseline_real_state_full.yaml": 8, "more_tasks.yaml": 8, "gym_baseline.yaml": 24}
 
 
