@@ -50,6 +50,7 @@ OPTION_MARKS = {
     "reward_target": ("rstd", "standardised reward target"),
     "regression_loss": ("{}", "{} loss"),
     "project_states": ("noproj", "no projection"),
+    "reset_states": ("{}", "reset_states={}"),
 }
 
 MAX_STEPS = 2**31 - 1  # env steps per agent: the training state counts them in int32
