@@ -200,11 +200,22 @@ experiments:
       task without a row has no results yet.
     commands:
       - python -m ppn_jax.sweep configs/sweeps/more_tasks.yaml --only reacher_ppo2 reacher_ppn_d2
-    machines: "reacher: CPU with mujoco and mujoco-mjx 4.1.0, both runs in one program."
+      - >-
+        python -m ppn_jax.sweep configs/sweeps/more_tasks.yaml --only playground-CartpoleSwingup_ppo2
+        playground-CartpoleSwingup_ppn_d2
+    machines: >-
+      reacher and CartpoleSwingup: CPU with mujoco and mujoco-mjx 4.1.0, playground 0.2.0; a task's two runs in
+      one program.
     findings: |
-      On reacher both learn: the training return rises over the whole run (the figure), and the deterministic
-      evaluation, without the exploration noise, scores far above it. PPO2 is ahead of PPN d=2 significantly in
-      training return, and in mean in the evaluation, with small spreads for both.
+      - On reacher both learn: the training return rises over the whole run (the figure), and the deterministic
+        evaluation, without the exploration noise, scores far above it. PPO2 is ahead of PPN d=2 significantly
+        in training return, and in mean in the evaluation, with small spreads for both.
+      - On CartpoleSwingup neither solves the task in 1M steps: a pole swung up and balanced earns close to 1
+        per step, about 1000 per episode, and both stay far below that. The first logged returns (after about
+        65K steps, when the first 1000-step episodes end) are already near the level where both stay for the rest
+        of the run; one PPN d=2 seed falls to about 0 early on and stays there. The two are
+        level in training return and in the evaluation. MuJoCo Playground's own PPO settings for this task train
+        for tens of millions of steps.
   smoke:
     title: "Smoke sweep on the toy task"
     question: |
