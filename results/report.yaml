@@ -40,18 +40,26 @@ experiments:
     question: |
       The paper's main comparison: PPO2 (PPN with alpha_r = 0, d_pi = 1, d_v = 0, the paper's Remark: same
       network, same loop) against PPN at depth 1 and 2 on the eight tasks. The optional row "PPO2 (baselines net)"
-      is PPO2 with OpenAI baselines' separate 64x64 tanh actor and critic instead of PPN's network.
+      is PPO2 with OpenAI baselines' separate 64x64 tanh actor and critic instead of PPN's network. The optional
+      row "PPN d=2 (real state full weight)" is the variant that closes the hopper gap (`depth_weighting:
+      real_state_full`, the hopper section below), same seeds and settings otherwise; a task without it has no
+      result for it yet.
     commands:
       - python -m ppn_jax.sweep configs/sweeps/baseline.yaml
       - python -m ppn_jax.sweep configs/sweeps/baseline_network.yaml
+      - python -m ppn_jax.sweep configs/sweeps/baseline_real_state_full.yaml
     machines: >-
       ant, hopper, humanoid, walker2d, swimmer: H100; halfcheetah: H200; inverted_pendulum,
       inverted_double_pendulum and every baselines-network row: CPU. A task's three runs trained in one program.
+      The real-state-full rows: CPU with mujoco and mujoco-mjx 4.1.0, one program per task.
     findings: |
       The baselines network is the strongest PPO2 on hopper and inverted_double_pendulum and level with PPN d=1
       on swimmer, so on hopper the shared unit-length encoder costs PPO2 too. On inverted_double_pendulum a seed
       ends at the cap (about 9355) or far below it, so the spread is wide with 5 seeds. Ant's and walker2d's
-      normal-fit CDFs are the paper's analysis; on ant PPN d=2's distribution lies right of PPO2's.
+      normal-fit CDFs are the paper's analysis; on ant PPN d=2's distribution lies right of PPO2's. With the real
+      state's terms at full weight, PPN d=2 ends every inverted_pendulum seed at the cap, as the other runs do, and
+      on inverted_double_pendulum it is ahead of PPO2 and of PPN d=2 in mean with a smaller spread, neither
+      significantly with 5 seeds.
   hopper_gap:
     title: "Hopper: why PPN trails PPO2"
     question: |
@@ -87,10 +95,11 @@ experiments:
         hopper_ppn_dpi1_dv0_dr1 hopper_ppn_d1_av1 hopper_ppn_dpi1_dv2_dr2 hopper_ppn_d2_realfull
         hopper_ppn_d2_encstop hopper_ppn_d2_ar10 hopper_ppn_d2_ar100 hopper_ppn_d2_rstd
       - python -m ppn_jax.sweep configs/sweeps/hopper_gap.yaml --only hopper_ppo2_noproj hopper_ppn_d2_noproj
+      - python -m ppn_jax.sweep configs/sweeps/hopper_gap.yaml --only hopper_ppo2_squared hopper_ppn_d2_squared
     machines: >-
-      H200, the 50 agents of the first command in one program; the projection-off pair: CPU with mujoco and
-      mujoco-mjx 4.1.0, 10 agents in one program (each result's summary holds its program's compile and training
-      time).
+      H200, the 50 agents of the first command in one program; the projection-off pair and the squared-loss pair:
+      CPU with mujoco and mujoco-mjx 4.1.0, 10 agents in one program each (each result's summary holds its
+      program's compile and training time, for the last command that trained it).
     controls_from: baseline
     findings: |
       - **The real state's weight explains the gap.** With the real state's terms at full weight, PPN d=2 is
@@ -112,7 +121,10 @@ experiments:
         both PPN d=2 controls significantly; PPN d=2 without it is level with PPN d=2. So the gap widens when the
         projection goes: the shared network's projection costs PPO2 on hopper, and the real state's weight, not
         the network, is what costs PPN.
-      - The squared-value-loss pair has no results yet.
+      - **The value loss's form does not explain the gap.** With baselines' squared (clipped) value loss instead
+        of Huber, PPO2 is below its control in mean and PPN d=2 above its, neither significantly, so in this pair
+        PPN d=2 is ahead of PPO2 in mean: the order the paper reports, but within the noise of 5 seeds; the
+        spec's seeds 5-9 of every run test it on 10.
   clipping:
     title: "Grounded vs ungrounded clipping, PPN d=2"
     question: |
