@@ -124,7 +124,7 @@ experiments:
       - **The value loss's form does not explain the gap.** With baselines' squared (clipped) value loss instead
         of Huber, PPO2 is below its control in mean and PPN d=2 above its, neither significantly, so in this pair
         PPN d=2 is ahead of PPO2 in mean: the order the paper reports, but within the noise of 5 seeds; the
-        spec's seeds 5-9 of every run test it on 10.
+        spec lists seeds 5-9 of every run, to test such differences on 10.
   clipping:
     title: "Grounded vs ungrounded clipping, PPN d=2"
     question: |
