@@ -47,39 +47,36 @@ class SeedPartError(ValueError):
 
 SEED_PART = re.compile(r"^(?P<run>.+)_seed(?P<seed>[0-9]+)$")
 PER_SEED = ("final_return_by_seed", "eval_return_by_seed", "curves")
+SAME_IN_PARTS = ("task", "algo", "depths", "clipping", "network", "options", "steps")
 
 
 def merge_seed_parts(results: list[dict[str, Any]]) -> list[dict[str, Any]]:
     """Results of one run trained in parts, `<run>` from seed 0 and `<run>_seedS` from seed S, as one result.
 
-    The parts' per-seed values are joined (seed keys are the agents' seeds, so they are disjoint); `seeds` is the
-    sum; an evaluation or ablation counts only where every part has it. Each part's summary is kept in `parts`. A
-    part whose run is missing, or that differs from it in anything but its seeds, raises SeedPartError.
+    The parts' per-seed values are joined (seed keys are the agents' seeds); `seeds` is the sum; an evaluation or
+    ablation counts only where every part has it. A part whose run is missing, that differs from it in anything
+    but its seeds, or that repeats one of its seeds raises SeedPartError.
     """
-    by_name = {(r["experiment"], r["run"]): r for r in results}
-    merged: dict[tuple[str, str], dict[str, Any]] = {}
-    for r in results:
-        match = SEED_PART.match(r["run"])
+    by_name = {(r["experiment"], r["run"]): dict(r) for r in results}
+    for (experiment, name), part in list(by_name.items()):
+        match = SEED_PART.match(name)
         if not match:
             continue
-        key = (r["experiment"], match["run"])
-        if key not in by_name:
-            raise SeedPartError(f"{r['experiment']}/{r['run']} adds seeds to {match['run']}, which has no result.")
-        base = merged.setdefault(key, {**by_name[key], "parts": [by_name[key].get("summary")]})
-        same = ("task", "algo", "depths", "clipping", "network", "options", "steps")
-        if any(base.get(k) != r.get(k) for k in same) or set(base["final_return_by_seed"]) & set(
-                r["final_return_by_seed"]):
-            raise SeedPartError(f"{r['experiment']}/{r['run']} is not more seeds of {match['run']}: it differs in "
-                             "settings or repeats a seed.")
+        base = by_name.get((experiment, match["run"]))
+        if base is None:
+            raise SeedPartError(f"{experiment}/{name} adds seeds to {match['run']}, which has no result.")
+        if any(base.get(k) != part.get(k) for k in SAME_IN_PARTS) or (
+                set(base["final_return_by_seed"]) & set(part["final_return_by_seed"])):
+            raise SeedPartError(f"{experiment}/{name} is not more seeds of {match['run']}: it differs in settings or "
+                                "repeats a seed.")
         for field in PER_SEED:
-            base[field] = None if base.get(field) is None or r.get(field) is None else {**base[field], **r[field]}
+            base[field] = None if base.get(field) is None or part.get(field) is None else {**base[field],
+                                                                                          **part[field]}
         if base.get("ablation") is not None:
-            base["ablation"] = {mode: {**seeds, **r["ablation"][mode]} for mode, seeds in base["ablation"].items()
-                                if mode in (r.get("ablation") or {})} or None
-        base["seeds"] += r["seeds"]
-        base["parts"].append(r.get("summary"))
-    parts = {(r["experiment"], r["run"]) for r in results if SEED_PART.match(r["run"])}
-    return [merged.get(key, r) for key, r in ((k, by_name[k]) for k in by_name) if key not in parts]
+            base["ablation"] = {mode: {**seeds, **part["ablation"][mode]} for mode, seeds in base["ablation"].items()
+                                if mode in (part.get("ablation") or {})} or None
+        base["seeds"] += part["seeds"]
+    return [r for (_, name), r in by_name.items() if not SEED_PART.match(name)]
 
 
 def variant(result: dict[str, Any]) -> str:
