@@ -48,6 +48,14 @@ runs:
     variant against its task's first row: `newton4` leaves most tasks where they were (its iteration cap binds only
     where several contacts meet), while `newton4_euler`, trading RK4 for Euler, moves every task whose model
     integrates by RK4 (all but HalfCheetah) and parts its trajectories within a few steps.
+  h200-gym-speed.json: |
+    `python bench/gym_tasks.py --measure speed --steps 20 --calls 1 --variants faithful newton4`: each task with
+    its model's own options ("faithful") and as its `:newton4` variant, which the Gymnasium baseline trains, beside
+    brax's port (`newton4_euler` was not measured in this run). With Newton's method stopped after 4 iterations,
+    hopper steps as fast as brax's port, halfcheetah faster, walker2d, swimmer and inverted_pendulum within a
+    small factor; inverted_double_pendulum, ant and humanoid stay several to more than ten times slower than
+    their ports, which brax reduced for MJX (contact pairs, solver settings) where these models keep Gymnasium's.
+    Their baselines are the costly ones to train. Compile times are those of 24 programs compiled at once.
   h100-ant-throughput.json: |
     `python bench/throughput.py --task ant --setting throughput --depths 2 10 --scanned_depths 2 10`. The file
     keeps the layout of a version whose default ran the depth rollout as a loop: `ppn_sps` holds the loop's figures
@@ -103,8 +111,11 @@ levers: |
      milliseconds; nothing during training. The test suite checks that a sweep's start and resume compile
      nothing but the init, the training chunk and the evaluations (`jax.log_compiles`). brax's own task
      construction still compiles a few dozen small programs (its `jax.tree.map(jp.array, sys)`), out of reach
-     here. Measured by the cached-start pair:
-     `python train.py --task ant --seeds 15 --total_steps 20480 --eval_episodes 0`, twice.
+     here. Measured by the cached-start pair,
+     `python train.py --task ant --seeds 15 --total_steps 20480 --eval_episodes 0` twice with one cache folder:
+     on an H200 (jax 0.11.2, mujoco 4.0.1, mujoco-mjx 3.17.0) the first start compiled in 37.4 s (49.5 s wall),
+     the second, from the kept trace and compiled program, in 5.3 s (15.2 s wall). The pair shows what a cached
+     start still costs with the lever in place; the lever against its absence was not timed on a GPU.
   7. Not built yet: fewer, larger kernels in the transition; selecting only the fields the next step reads when
      an episode ends (not exact: brax's tasks read derived fields of the state before a step).
 many_gpus: |
