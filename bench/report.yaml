@@ -77,9 +77,10 @@ levers: |
   1. *Fresh states once per segment* (`reset_states: per_segment`) instead of a fresh reset state for every env at
      every step: an env that ends restarts from a state drawn when the segment began. Predicted to cut the
      rollout's overhead by the reset's share; measured in the H100 table (the per-segment row against ppo2). Not
-     exact (an env ending twice in one segment restarts both episodes from one state), so it stays opt-in until a
-     1M-step learning check on two tasks backs it: `python -m ppn_jax.sweep configs/sweeps/reset_states.yaml`
-     (PPO2 and PPN d=2 on hopper and walker2d, 5 seeds, tested against the baseline's 15-seed runs).
+     exact (an env ending twice in one segment restarts both episodes from one state). Its 1M-step learning check,
+     `python -m ppn_jax.sweep configs/sweeps/reset_states.yaml` (PPO2 and PPN d=2, 5 seeds, against the baseline's
+     runs), finds it level with the default on inverted_pendulum and inverted_double_pendulum (docs/results.md,
+     "Fresh states once per segment"); it stays opt-in until hopper and walker2d are checked too.
   2. *The depth rollout as straight-line code* (`unroll_depth`, the default): on a GPU each iteration of an XLA
      while loop ends with a copy of its condition to the host and keeps XLA from fusing across iterations; the
      loss's depth rollout is such a loop in each of the 320 minibatch steps. Measured in the H100 table (unrolled

@@ -178,6 +178,32 @@ experiments:
       d = 2 and less with every further step of depth, and repeating one action keeps much less: the model plans,
       and its plans decay with length. Walker2d forgives a repeated action over two steps, so d = 2 hardly tests
       the model there.
+  reset_states:
+    title: "Fresh states once per segment: the learning check of reset_states: per_segment"
+    question: |
+      `reset_states: per_segment` restarts an env whose episode ended from a fresh state drawn when its segment
+      began, instead of one drawn at that step (`every_step`, the default); it is cheaper (docs/benchmarks.md,
+      lever 1) but not exact, as an env that ends twice in one segment restarts both episodes from one state.
+      PPO2 and PPN d=2 with it, 5 seeds, 1M steps, on the baseline tasks whose episodes end most often, tested
+      against the baseline comparison's every_step runs of the same settings (15 seeds; 5 on
+      inverted_double_pendulum). A task without a row has no results yet.
+    commands:
+      - >-
+        python -m ppn_jax.sweep configs/sweeps/reset_states.yaml --only inverted_pendulum_ppo2_per_segment
+        inverted_pendulum_ppn_d2_per_segment
+      - >-
+        python -m ppn_jax.sweep configs/sweeps/reset_states.yaml --only inverted_double_pendulum_ppo2_per_segment
+        inverted_double_pendulum_ppn_d2_per_segment
+    machines: >-
+      CPU with mujoco and mujoco-mjx 4.1.0, a task's two runs in one program; the controls as in the baseline
+      comparison.
+    controls_from: baseline
+    findings: |
+      On both pendulums per_segment learns as every_step does: on inverted_pendulum every seed of both runs ends
+      at the episode's cap in training and evaluation, as the controls do, and on inverted_double_pendulum both
+      runs are ahead of their every_step controls in mean, neither significantly. The default stays every_step,
+      which is exact, until hopper and walker2d, whose episodes keep ending late in training, are checked too
+      (the spec lists their runs).
   gym_baseline:
     title: "The baseline comparison on Gymnasium's tasks"
     question: |
