@@ -184,7 +184,8 @@ experiments:
       `reset_states: per_segment` restarts an env whose episode ended from a fresh state drawn when its segment
       began, instead of one drawn at that step (`every_step`, the default); it is cheaper (docs/benchmarks.md,
       lever 1) but not exact, as an env that ends twice in one segment restarts both episodes from one state.
-      PPO2 and PPN d=2 with it, 5 seeds, 1M steps, on the baseline tasks whose episodes end most often, tested
+      PPO2 and PPN d=2 with it, 5 seeds, 1M steps, on hopper and walker2d, whose episodes end most often, and on
+      the two pendulums, whose episodes end often until the pole is balanced, tested
       against the baseline comparison's every_step runs of the same settings (15 seeds; 5 on
       inverted_double_pendulum). A task without a row has no results yet.
     commands:
@@ -202,8 +203,7 @@ experiments:
       On both pendulums per_segment learns as every_step does: on inverted_pendulum every seed of both runs ends
       at the episode's cap in training and evaluation, as the controls do, and on inverted_double_pendulum both
       runs are ahead of their every_step controls in mean, neither significantly. The default stays every_step,
-      which is exact, until hopper and walker2d, whose episodes keep ending late in training, are checked too
-      (the spec lists their runs).
+      which is exact, until hopper and walker2d are checked too (the spec lists their runs).
   gym_baseline:
     title: "The baseline comparison on Gymnasium's tasks"
     question: |
