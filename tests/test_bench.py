@@ -33,6 +33,7 @@ def test_throughput_benchmark_runs_and_writes_its_json(tmp_path):
     assert "ppn d=2" in result.stdout
 
 
+@pytest.mark.slow  # two MJX programs: minutes of compiling on a CPU
 def test_gym_speed_benchmark_runs_and_writes_its_json(tmp_path):
     pytest.importorskip("gymnasium")
     result = subprocess.run(

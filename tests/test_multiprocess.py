@@ -50,9 +50,11 @@ def cut_after_first_rows(proc, run_dir):
     """SIGTERM once the run has written metrics; it saves a checkpoint and exits 0."""
     wait_for_rows(run_dir)
     proc.send_signal(signal.SIGTERM)
-    finish(proc)
-    assert not os.path.exists(os.path.join(run_dir, "summary.json"))  # really interrupted
-    return checkpoint.saved_iterations(run_dir)[-1]
+    _, err = finish(proc)
+    assert not os.path.exists(os.path.join(run_dir, "summary.json")), err[-2000:]  # really interrupted
+    saved = checkpoint.saved_iterations(run_dir)
+    assert saved, f"no checkpoint in {os.listdir(run_dir)}: {err[-2000:]}"
+    return saved[-1]
 
 
 def returns(run_dir):
