@@ -95,15 +95,16 @@ def make_train(config: Config, shared_with: tuple[Config, ...] = (), env: Any = 
     (their own `hyperparams` passed to `init`); they may differ from `config` only in traced, variant and host
     fields, and the update is sized for the largest depth among them all. `env`: an environment object with brax's
     `Env` interface to train on instead of the task `config.task` names (which is then only the run's label)."""
+    own_env = env is not None
     for one in (config, *shared_with):
-        validate(one, own_env=env is not None)
+        validate(one, own_env=own_env)
     check_shareable((config, *shared_with))
     shape = program_shape((config, *shared_with))
-    if env is None:
-        env = tasks.make_env(config.task)
-    else:
+    if own_env:
         envs.check_env(env)
-    obs_size, action_size = envs.observation_size(env), env.action_size
+    else:
+        env = tasks.make_env(config.task)
+    obs_size, action_size = envs.observation_size(env, None if own_env else config.task), env.action_size
     net = make_network(config.network, action_size, config.hidden_size, config.project_states,
                        config.network_dtype)
     optimizer = make_optimizer(config.max_grad_norm, config.learning_rate)  # its state's structure, for init

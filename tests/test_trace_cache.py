@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 from flax import struct
 
-from ppn_jax import trace_cache
+from ppn_jax import envs, tasks, trace_cache
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 
@@ -113,6 +113,24 @@ def test_sharded_donated_program_and_its_output_shape(folder):
     np.testing.assert_array_equal(carry.x, np.arange(4.0) * 2 + 3)
 
 
+def test_the_observation_size_is_read_from_the_kept_reset(folder):
+    toy, resets = tasks.make_env("toy_balance"), []
+
+    class CountingResets:  # toy_balance, counting the traces of its reset
+        action_size = toy.action_size
+        step = staticmethod(toy.step)
+
+        def reset(self, key):
+            resets.append(1)
+            return toy.reset(key)
+
+    env = CountingResets()
+    size = envs.observation_size(env, "toy_balance")
+    assert size == toy.reset(jax.random.PRNGKey(0)).obs.shape[-1] and len(resets) == 1
+    assert envs.observation_size(env, "toy_balance") == size and len(resets) == 1  # read, not traced
+    assert envs.observation_size(env) == size and len(resets) == 2  # nothing describes the env: traced
+
+
 def test_a_second_training_command_reads_its_traces_and_trains_and_evaluates_the_same(tmp_path):
     env = {**os.environ, "JAX_COMPILATION_CACHE_DIR": str(tmp_path / "cache")}
     kept = tmp_path / "cache" / trace_cache.FOLDER_NAME
@@ -128,8 +146,9 @@ def test_a_second_training_command_reads_its_traces_and_trains_and_evaluates_the
         logs.append(result.stderr)
         programs.append(sorted(os.listdir(kept)))
     assert "trace kept" not in logs[0] and "(its trace kept from an earlier start)" in logs[1]
-    # init, chunk and the final evaluation, each kept by the first command and read, not added to, by the second
-    assert len(programs[0]) == 3 and all(p.endswith(".program") for p in programs[0]) and programs[1] == programs[0]
+    # the observation size's reset, init, chunk and the final evaluation, each kept by the first command and read,
+    # not added to, by the second
+    assert len(programs[0]) == 4 and all(p.endswith(".program") for p in programs[0]) and programs[1] == programs[0]
     assert summaries[0]["mean_return"] == summaries[1]["mean_return"]
     assert summaries[0]["eval_mean_return"] == summaries[1]["eval_mean_return"]
     first, second = ((tmp_path / "runs" / n / "metrics.jsonl").read_text().splitlines() for n in ("first", "second"))
