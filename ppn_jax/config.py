@@ -111,7 +111,9 @@ class Config:
         "of the batch is made). Results are the same.", choices=MINIBATCH_GATHERS
     )
     total_steps: int = _field(
-        1_000_000, "static", "Env steps per agent; rounded up to whole chunks of iterations_per_chunk iterations."
+        1_000_000, "traced", "Env steps per agent; rounded up to whole chunks of iterations_per_chunk iterations. "
+        "The schedules read it as an argument, so runs of other lengths reuse the compiled program; the runs of one "
+        "program agree on it."
     )
     iterations_per_chunk: int = _field(
         10, "static", "Iterations compiled into one call; the host logs and shows progress between chunks."

@@ -26,7 +26,8 @@ def sample(key: jax.Array, mean: jax.Array, log_std: jax.Array) -> jax.Array:
     return mean + jnp.exp(log_std) * jax.random.normal(key, mean.shape)
 
 
-def scheduled_log_std(env_steps: jax.Array, total_steps: int, sigma_start: jax.Array, sigma_end: jax.Array, xp=jnp):
+def scheduled_log_std(env_steps: jax.Array, total_steps: jax.Array | int, sigma_start: jax.Array, sigma_end: jax.Array,
+                      xp=jnp):
     """f_Sigma(T): log-std linear in the env samples seen, from log(sigma_start) to log(sigma_end) at total_steps.
 
     An exponential decay of the std itself; it does not depend on the parameters. Elementwise: a scalar per agent.

@@ -34,6 +34,7 @@ class HyperParams(typing.NamedTuple):
     init_log_std: Any
     obs_clip: Any
     reward_clip: Any
+    total_steps: Any  # the schedules' length, in env steps
     d_pi: Any  # int32: policy terms at depths i < d_pi
     d_v: Any  # int32: value terms at depths i <= d_v
     d_r: Any  # int32: reward terms at depths i < d_r
@@ -42,15 +43,19 @@ class HyperParams(typing.NamedTuple):
     real_state_full: Any  # bool: depth_weighting 'real_state_full'
     encoder_model_gradients: Any  # bool: depth >= 1 terms train the encoder
     standardize_reward_target: Any  # bool: reward_target 'standardized'
+    num_iterations: Any  # the run's iterations (total_steps rounded up to whole chunks), for the learning rate
 
 
 VARIANT_HYPERPARAMS = ("d_pi", "d_v", "d_r", "clip_heads", "ungrounded", "real_state_full", "encoder_model_gradients",
                        "standardize_reward_target")
+# Readings of a config property rather than of a field.
+DERIVED_HYPERPARAMS = ("num_iterations",)
 
 
 def hyperparams(config: Config) -> HyperParams:
     """The config's traced fields and variant readings as float32, int32 and bool scalars (numpy: made on the host,
     they become a program's arguments without compiling anything)."""
+    # The traced and derived numbers in float32: the schedules divide by total_steps and num_iterations in float32.
     values = {name: getattr(config, name) for name in HyperParams._fields if name not in VARIANT_HYPERPARAMS}
     values["value_clip_eps"] = config.clip_eps if config.value_clip_eps is None else config.value_clip_eps
     values["reward_clip_eps"] = config.clip_eps if config.reward_clip_eps is None else config.reward_clip_eps
@@ -92,14 +97,15 @@ def program_shape(configs: typing.Sequence[Config]) -> ProgramShape:
     )
 
 
-# Host fields that the shared chunk loop of one program reads, so its runs must agree on them.
-SHARED_HOST_FIELDS = ("checkpoint_every",)
+# Traced and host fields that the shared chunk loop of one program reads, so its runs must agree on them.
+LOOP_FIELDS = ("total_steps", "checkpoint_every")
 
 
 def program_key(config: Config) -> tuple:
-    """Runs with equal keys can train in one compiled program: they agree on every static field."""
+    """Runs with equal keys can train in one compiled program: they agree on every static field and on the
+    chunk loop's fields."""
     return tuple((name, getattr(config, name)) for name in FIELDS
-                 if field_kind(name) == "static" or name in SHARED_HOST_FIELDS)
+                 if field_kind(name) == "static" or name in LOOP_FIELDS)
 
 
 def check_shareable(configs: typing.Sequence[Config]) -> None:
@@ -109,4 +115,4 @@ def check_shareable(configs: typing.Sequence[Config]) -> None:
         for (name, want), (_, value) in zip(first, program_key(config), strict=True):
             if value != want:
                 raise ConfigError(f"{name}={value!r} differs from {want!r}: runs in one program may differ only "
-                                  "in traced, variant and host fields.")
+                                  f"in traced, variant and host fields, and agree on {' and '.join(LOOP_FIELDS)}.")

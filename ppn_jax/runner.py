@@ -87,13 +87,16 @@ def _stack_on_host(trees):
 
 def _restore(trainer: Trainer, config: Config, run_dir: str, layout: parallel.Plan, names: str | None):
     """(state, iteration) of a run's newest checkpoint, after checking it belongs to this task and size; its arrays
-    replicated over the layout's devices (whatever devices it was saved from)."""
+    replicated over the layout's devices (whatever devices it was saved from). The hyperparameters are the config's:
+    a resume may extend total_steps, which stretches the schedules."""
     iteration = checkpoint.latest_iteration(run_dir)
     meta = checkpoint.read_meta(run_dir, iteration)
     checkpoint.check_compatible(meta, config, trainer.obs_size, trainer.action_size, run_dir)
-    abstract = trace_cache.output_shape(_init_program(trainer), _init_args([config]), names and f"init\n{names}",
+    seeds, hparams = _init_args([config])
+    abstract = trace_cache.output_shape(_init_program(trainer), (seeds, hparams), names and f"init\n{names}",
                                         out_shardings=parallel.everywhere(layout))
-    return checkpoint.restore_state(run_dir, iteration, parallel.replicated(layout, abstract)), iteration
+    state = checkpoint.restore_state(run_dir, iteration, parallel.replicated(layout, abstract))
+    return state.replace(hparams=hparams), iteration
 
 
 def _held_here(x) -> bool:
@@ -139,9 +142,10 @@ def train_run(config: Config, resume_dir: str | None = None, deadline: float | N
 
 
 def _program_names(configs: list[Config]) -> str:
-    """What a run's traced programs depend on in its configs: every field but the host's (paths, logging)."""
-    return "\n".join(repr({name: getattr(c, name) for name in FIELDS if FIELDS[name].metadata["kind"] != "host"})
-                     for c in configs)
+    """What a run's traced programs depend on in its configs: every field but the host's (paths, logging) and
+    total_steps, which reaches the programs as an argument (`HyperParams`), so a longer run reads the same trace."""
+    return "\n".join(repr({name: getattr(c, name) for name in FIELDS
+                           if FIELDS[name].metadata["kind"] != "host" and name != "total_steps"}) for c in configs)
 
 
 def _say(message: str) -> None:
@@ -254,7 +258,8 @@ def train_runs(configs: list[Config], resume_dirs: list[str | None] | None = Non
     Their agents (each run's seeds) lie on one vmapped axis, each agent with its run's hyperparameters and variant
     (algorithm, depths, clipping); the update is sized for the deepest run (`program.program_shape`). Each run keeps
     its own directory, metrics, checkpoints and summary, as if it had trained alone. The runs may differ only in
-    traced, variant and host fields, and resumed runs must have saved the same iteration. Returns their summaries.
+    traced, variant and host fields but agree on `program.LOOP_FIELDS`, and resumed runs must have saved the same
+    iteration. Returns their summaries.
 
     Every run directory is locked for the whole call (`rundir.claim`). Before the first write, a problem is a
     ConfigError, CheckpointError or RunDirError and leaves the directories as they were; during training a refused
@@ -447,7 +452,7 @@ def evaluate_final(trainer: Trainer, config: Config, state, own_env: bool) -> di
     results = run_seeds(
         trainer.env, trainer.network, state.params["net"],
         state.obs_stats if config.normalize_observations else None,
-        current_log_std(config, state, xp)[1], state.hparams.obs_clip, agent_seeds(config.seed + 10_000, config.seeds),
+        current_log_std(state, xp)[1], state.hparams.obs_clip, agent_seeds(config.seed + 10_000, config.seeds),
         None if own_env else program_names(config),
         num_episodes=config.eval_episodes, episode_length=config.episode_length, deterministic=True,
     )

@@ -64,11 +64,11 @@ class Trainer(NamedTuple):
     train: Callable  # (key, hparams=None) -> (TrainState, IterationMetrics [num_iterations])
 
 
-def current_log_std(config: Config, state: TrainState, xp=jnp) -> tuple[jax.Array, jax.Array]:
+def current_log_std(state: TrainState, xp=jnp) -> tuple[jax.Array, jax.Array]:
     """(the schedule's log-std at the agent's env steps, the log-std the policy acts with now [A] or []); of a
     stacked state, with a leading agent axis. xp=numpy reads it on the host without compiling anything."""
     hp = state.hparams
-    scheduled = distribution.scheduled_log_std(state.env_steps, config.total_steps, hp.sigma_start, hp.sigma_end, xp)
+    scheduled = distribution.scheduled_log_std(state.env_steps, hp.total_steps, hp.sigma_start, hp.sigma_end, xp)
     return scheduled, state.params.get("log_std", scheduled)
 
 
@@ -219,7 +219,7 @@ def make_train(config: Config, shared_with: tuple[Config, ...] = (), env: Any = 
     def iteration(state: TrainState) -> tuple[TrainState, IterationMetrics]:
         hp = state.hparams
         key, update_key = jax.random.split(state.key)
-        scheduled, acting = current_log_std(config, state)
+        scheduled, acting = current_log_std(state)
         log_std = jnp.broadcast_to(acting, (action_size,))
         carry, traj = rollout.collect(
             env, net, state.params, frozen_stats(state), log_std, state.rollout,
@@ -227,7 +227,7 @@ def make_train(config: Config, shared_with: tuple[Config, ...] = (), env: Any = 
             reset_states=config.reset_states,
         )
         batch, explained_var = build_batch(state, traj, log_std)
-        progress = state.iteration / config.num_iterations
+        progress = state.iteration / hp.num_iterations
         learning_rate = hp.learning_rate * (1.0 - progress if config.anneal_lr else 1.0)
         params, opt_state, loss_metrics, grad_norm = update(state, batch, scheduled, learning_rate, update_key)
 

@@ -104,7 +104,13 @@ def test_resume_may_extend_the_run(finished_run, tmp_path):
     result = command("--resume", run, "--total_steps", str(512 * 44))
     assert result.returncode == 0, result.stderr[-2000:]
     assert checkpoint.saved_iterations(run)[-1] == 44
-    assert max(r["iteration"] for r in runlog.read_metrics(os.path.join(run, "metrics.jsonl"))) == 44
+    rows = runlog.read_metrics(os.path.join(run, "metrics.jsonl"))
+    assert max(r["iteration"] for r in rows) == 44
+    # The learning rate anneals over the run's length: 40 iterations before the resume, 44 after it.
+    rates = {r["iteration"]: r["learning_rate"] for r in rows}
+    lr = rates[1]
+    np.testing.assert_allclose([rates[40], rates[41], rates[44]], [lr * (1 - 39 / 40), lr * (1 - 40 / 44),
+                                                                   lr * (1 - 43 / 44)], rtol=1e-5)
 
 
 def damage_truncate(run):

@@ -74,9 +74,10 @@ def test_every_shipped_config_loads_and_validates():
         cfg.validate(cfg.load_yaml(os.path.join(folder, name)))
 
 
-def test_traced_fields_and_the_variants_readings_are_exactly_the_hyperparameters():
+def test_traced_fields_and_the_readings_are_exactly_the_hyperparameters():
     traced = {name for name in cfg.FIELDS if cfg.field_kind(name) == "traced"}
-    assert traced | set(program.VARIANT_HYPERPARAMS) == set(program.HyperParams._fields)
+    readings = set(program.VARIANT_HYPERPARAMS) | set(program.DERIVED_HYPERPARAMS)
+    assert traced | readings == set(program.HyperParams._fields)
     hp = program.hyperparams(cfg.Config(depth=3, d_v=1, clipping="ungrounded"))
     assert (int(hp.d_pi), int(hp.d_v), int(hp.d_r), bool(hp.clip_heads), bool(hp.ungrounded)) == (3, 1, 3, True, True)
 

@@ -91,3 +91,18 @@ def test_runs_sharing_one_program_train_as_they_would_alone():
             np.testing.assert_allclose(np.asarray(a), np.asarray(b)[k], rtol=2e-4, atol=2e-5)
         np.testing.assert_allclose(alone_metrics.episode_return, metrics.episode_return[k], rtol=1e-4)
         np.testing.assert_allclose(alone_metrics.loss.total, metrics.loss.total[k], rtol=1e-3, atol=1e-5)
+
+
+def test_runs_of_other_lengths_compile_to_one_program():
+    """total_steps enters the chunk as an argument (the schedules' length), so a longer run, or a resume that
+    extends one, finds its program in the compilation cache."""
+    import jax.numpy as jnp
+
+    def lowered(total_steps):
+        trainer = make_train(small().replace(total_steps=total_steps))
+        state = jax.eval_shape(trainer.init, jax.random.PRNGKey(0))
+        return jax.jit(trainer.train_chunk).lower(state).as_text(), state.hparams
+
+    (short, short_hp), (long, long_hp) = lowered(16 * 32 * 2), lowered(16 * 32 * 40)
+    assert short == long
+    assert short_hp.total_steps.dtype == long_hp.total_steps.dtype == jnp.float32
