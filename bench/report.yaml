@@ -117,7 +117,19 @@ levers: |
      on an H200 (jax 0.11.2, mujoco 4.0.1, mujoco-mjx 3.17.0) the first start compiled in 37.4 s (49.5 s wall),
      the second, from the kept trace and compiled program, in 5.3 s (15.2 s wall). The pair shows what a cached
      start still costs with the lever in place; the lever against its absence was not timed on a GPU.
-  7. Not built yet: fewer, larger kernels in the transition; selecting only the fields the next step reads when
+  7. *One program for every run length*: `total_steps` reaches the programs as an argument (`HyperParams`; the
+     learning-rate and std schedules divide by it) rather than as a constant, and the kept traces are keyed
+     without it, so a run of another length, or a resume that extends a run, reads its programs from the caches.
+     Predicted: such a start costs what a cached start costs instead of a full compile; nothing else changes (the
+     test suite checks that two lengths lower to the same program and that an extended resume anneals over the
+     new length). Measured on a 2-core CPU (jax 0.10.2, mujoco-mjx 4.1.0) with one cache folder:
+     `python train.py --task inverted_pendulum --seeds 2 --num_envs 16 --num_minibatches 4 --iterations_per_chunk 2
+     --eval_episodes 0 --total_steps 4096`, then `--resume` of that run with `--total_steps 8192`, then a new run
+     with `--total_steps 12288`, compiled in 65.5, 56.9 and 50.5 s before and in 71.0, 3.7 and 3.1 s after
+     (toy_balance, the same commands: 14.7, 14.4, 14.8 s before, 24.3, 1.7, 1.7 s after). The first start's
+     compile is the same program either way; its spread here is this CPU's (three more first starts of toy_balance
+     each way, alternating: 20.0, 25.3 and 22.2 s before, 22.6, 24.1 and 22.9 s after).
+  8. Not built yet: fewer, larger kernels in the transition; selecting only the fields the next step reads when
      an episode ends (not exact: brax's tasks read derived fields of the state before a step).
 many_gpus: |
   ## Many GPUs

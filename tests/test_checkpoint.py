@@ -196,7 +196,8 @@ def test_a_save_killed_midway_leaves_the_previous_checkpoint_loadable(tmp_path):
 NAN_REWARDS = """
 import sys
 import jax.numpy as jnp
-from ppn_jax import cli, envs
+from ppn_jax import cli, envs, trace_cache
+trace_cache.folder = lambda: None  # a kept trace's key cannot see this patch: trace the step afresh
 original = envs.ToyBalance.step
 envs.ToyBalance.step = lambda self, state, action: original(self, state, action).replace(
     reward=jnp.full((), jnp.nan))
