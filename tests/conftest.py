@@ -1,11 +1,17 @@
-"""One persistent XLA compilation cache for the whole test session, this process and the commands it starts; the
-slowest test files first, so that pytest-xdist's two workers finish together; and a fixture that records which
-programs JAX compiles.
+"""One persistent XLA compilation cache for the whole test session, this process and the commands it starts; quick
+compiler settings; the slowest test files first, so that pytest-xdist's two workers finish together; and a
+fixture that records which programs JAX compiles.
 
 Many tests run the same small programs again (the toy task's training chunk through a dozen `train.py`
 subprocesses, an MJX task's reset and step); each compiles once and later processes load it. The cache is a fresh
 folder per session, removed at its end, so no test sees another session's programs. pytest-xdist's workers
 inherit the folder from the controller process, which loads this file first.
+
+Most tests' programs run for a second or less, and XLA's CPU compiler spends several seconds optimising each, so
+the session compiles at LLVM's lowest optimisation level and without XLA's MLIR fusion emitters
+(`PPN_JAX_TEST_XLA_FLAGS`; set it empty for XLA's defaults): the toy task's training chunk then compiles in 4 s
+instead of 14 on a 2-core CPU, and runs in 2.3 s instead of 0.6. The commands of the files in `LONG_RUNS`, which
+train for tens of iterations, compile as a user's do. Neither setting changes a result beyond float rounding.
 """
 
 import atexit
@@ -26,6 +32,13 @@ if "JAX_COMPILATION_CACHE_DIR" not in os.environ:  # set before jax is imported;
                       JAX_PERSISTENT_CACHE_MIN_ENTRY_SIZE_BYTES="0", JAX_COMPILATION_CACHE_MAX_SIZE=str(16 << 30),
                       # two workers on one GPU must not each take 75% of its memory up front
                       XLA_PYTHON_CLIENT_PREALLOCATE="false")
+QUICK_COMPILE = os.environ.setdefault("PPN_JAX_TEST_XLA_FLAGS",
+                                     "--xla_backend_optimization_level=0 --xla_cpu_use_fusion_emitters=false")
+if QUICK_COMPILE not in os.environ.get("XLA_FLAGS", ""):  # the controller; workers and subprocesses inherit it
+    os.environ["XLA_FLAGS"] = f"{os.environ.get('XLA_FLAGS', '')} {QUICK_COMPILE}".strip()
+
+# Whose commands train for tens of iterations, where running outweighs compiling.
+LONG_RUNS = ("test_checkpoint.py", "test_multiprocess.py", "test_notebooks.py", "test_faults.py", "test_door.py")
 
 
 # Minutes each on a 2-core CPU (MJX compiles, subprocesses); the rest take seconds. pytest-xdist hands out files
@@ -33,6 +46,18 @@ if "JAX_COMPILATION_CACHE_DIR" not in os.environ:  # set before jax is imported;
 SLOW_FILES = ("test_gym_tasks.py", "test_multiprocess.py", "test_checkpoint.py", "test_bench.py", "test_trainer.py",
               "test_command.py", "test_parallel.py", "test_losses.py", "test_tasks.py", "test_faults.py",
               "test_notebooks.py", "test_envs.py")
+
+
+@pytest.fixture(autouse=True, scope="module")
+def _long_runs_compile_as_users_do(request):
+    """The processes that a `LONG_RUNS` file starts get XLA's default optimisation (autouse and module-scoped, so
+    it is in place before that file's module fixtures start theirs)."""
+    if request.path.name not in LONG_RUNS or not QUICK_COMPILE:
+        yield
+        return
+    with pytest.MonkeyPatch.context() as patch:
+        patch.setenv("XLA_FLAGS", " ".join(os.environ["XLA_FLAGS"].replace(QUICK_COMPILE, "").split()))
+        yield
 
 
 @pytest.fixture

@@ -18,17 +18,22 @@ ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 RUN = ["--task", "toy_balance", "--num_envs", "16", "--num_minibatches", "4", "--episode_length", "100",
        "--total_steps", str(16 * 32 * 12), "--seeds", "4", "--iterations_per_chunk", "1", "--checkpoint_every", "2",
        "--eval_episodes", "2", "--progress", "false"]
-FOUR_DEVICES = {"XLA_FLAGS": "--xla_force_host_platform_device_count=4", "JAX_PLATFORMS": "cpu"}
+
+
+def cpu_env(*xla_flags):
+    """The environment with XLA_FLAGS added to (the test session's compiler flags stay)."""
+    return {**os.environ, "XLA_FLAGS": " ".join((os.environ.get("XLA_FLAGS", ""), *xla_flags)), "JAX_PLATFORMS": "cpu"}
 
 
 def one_process(*args):
-    return subprocess.Popen([sys.executable, "train.py", *args], cwd=ROOT, env={**os.environ, **FOUR_DEVICES},
+    return subprocess.Popen([sys.executable, "train.py", *args], cwd=ROOT,
+                            env=cpu_env("--xla_force_host_platform_device_count=4"),
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
 
 
-def launched(*args, env=None):
+def launched(*args, xla_flags=()):
     return subprocess.Popen([sys.executable, "-m", "ppn_jax.launch", "--processes", "2", "--devices_per_process", "2",
-                             "--", "train.py", *args], cwd=ROOT, env={**os.environ, **(env or {})},
+                             "--", "train.py", *args], cwd=ROOT, env=cpu_env(*xla_flags),
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
 
 
@@ -74,7 +79,7 @@ def test_two_processes_match_one_write_once_and_resume_in_one(reference, tmp_pat
     run = str(tmp_path / "two")
     # started by hand with the command's flags, as on a cluster; process 1 with another umask, so its files show
     coordinator = f"127.0.0.1:{free_port()}"
-    env = {**os.environ, "XLA_FLAGS": "--xla_force_host_platform_device_count=2", "JAX_PLATFORMS": "cpu"}
+    env = cpu_env("--xla_force_host_platform_device_count=2")
     command = [sys.executable, "train.py", *RUN, "--run_dir", str(tmp_path), "--run_name", "two",
                "--coordinator", coordinator, "--num_processes", "2", "--process_id"]
     procs = [subprocess.Popen(["sh", "-c", f'umask {umask} && exec "$@"', "sh", *command, str(i)], cwd=ROOT, env=env,
@@ -108,7 +113,7 @@ def test_one_process_run_resumes_in_two(reference, tmp_path):
 def test_envs_over_two_processes_match_within_float_rounding_and_all_reduce(reference, tmp_path):
     dump = tmp_path / "hlo"
     finish(launched(*RUN, "--parallel", "envs", "--run_dir", str(tmp_path), "--run_name", "envs",
-                    env={"XLA_FLAGS": f"--xla_dump_to={dump} --xla_dump_hlo_as_text"}))
+                    xla_flags=(f"--xla_dump_to={dump}", "--xla_dump_hlo_as_text")))
     ours, theirs = returns(str(tmp_path / "envs")), returns(reference)
     assert [r[:2] for r in ours] == [r[:2] for r in theirs]
     np.testing.assert_allclose([r[3] for r in ours], [r[3] for r in theirs], rtol=2e-3, atol=2e-3)

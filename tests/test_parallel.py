@@ -57,7 +57,8 @@ with open(sys.argv[2], "w") as f:
 def four_devices(tmp_path_factory):
     folder = tmp_path_factory.mktemp("parallel")
     out = folder / "out.json"
-    env = {**os.environ, "XLA_FLAGS": "--xla_force_host_platform_device_count=4", "JAX_PLATFORMS": "cpu"}
+    env = {**os.environ, "JAX_PLATFORMS": "cpu",
+           "XLA_FLAGS": f"{os.environ.get('XLA_FLAGS', '')} --xla_force_host_platform_device_count=4"}
     result = subprocess.run([sys.executable, "-c", SCRIPT, str(folder / "runs"), str(out)], capture_output=True,
                             text=True, cwd=ROOT, env=env, timeout=900)
     assert result.returncode == 0, result.stderr[-3000:]

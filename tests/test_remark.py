@@ -125,7 +125,9 @@ def test_ppo2_iteration_through_the_trainer_equals_an_independent_ppo2_update(pr
     if shared:
         assert metrics.loss.policy.shape == (3,)  # the program is sized for d=2, with a reward head
     carry, traj = collect_segment(trainer, state, config)
-    np.testing.assert_array_equal(np.asarray(carry.discounted_return), np.asarray(new_state.rollout.discounted_return))
+    # the same rollout compiled into another program: equal up to float rounding
+    np.testing.assert_allclose(np.asarray(carry.discounted_return), np.asarray(new_state.rollout.discounted_return),
+                               rtol=1e-6)
     assert bool(np.any(traj.step.terminated)) and bool(np.any(traj.step.truncated))  # both kinds of episode end
 
     want = ppo2_update(trainer.network, state, traj, config, value_loss)
