@@ -10,8 +10,8 @@ inherit the folder from the controller process, which loads this file first.
 Most tests' programs run for a second or less, and XLA's CPU compiler spends several seconds optimising each, so
 the session compiles at LLVM's lowest optimisation level and without XLA's MLIR fusion emitters
 (`PPN_JAX_TEST_XLA_FLAGS`; set it empty for XLA's defaults): the toy task's training chunk then compiles in 4 s
-instead of 14 on a 2-core CPU, and runs in 2.3 s instead of 0.6. The commands of the files in `LONG_RUNS`, which
-train for tens of iterations, compile as a user's do. Neither setting changes a result beyond float rounding.
+instead of 14 on a 2-core CPU, and runs in 2.3 s instead of 0.6, and the whole
+suite gains more on compiling than it loses on running. Neither setting changes a result beyond float rounding.
 """
 
 import atexit
@@ -37,27 +37,11 @@ QUICK_COMPILE = os.environ.setdefault("PPN_JAX_TEST_XLA_FLAGS",
 if QUICK_COMPILE not in os.environ.get("XLA_FLAGS", ""):  # the controller; workers and subprocesses inherit it
     os.environ["XLA_FLAGS"] = f"{os.environ.get('XLA_FLAGS', '')} {QUICK_COMPILE}".strip()
 
-# Whose commands train for tens of iterations, where running outweighs compiling.
-LONG_RUNS = ("test_checkpoint.py", "test_multiprocess.py", "test_notebooks.py", "test_faults.py", "test_door.py")
-
-
 # Minutes each on a 2-core CPU (MJX compiles, subprocesses); the rest take seconds. pytest-xdist hands out files
 # in collection order (`--no-loadscope-reorder`), so these go first and the short ones fill the gaps at the end.
 SLOW_FILES = ("test_gym_tasks.py", "test_multiprocess.py", "test_checkpoint.py", "test_bench.py", "test_trainer.py",
               "test_command.py", "test_parallel.py", "test_losses.py", "test_tasks.py", "test_faults.py",
               "test_notebooks.py", "test_envs.py")
-
-
-@pytest.fixture(autouse=True, scope="module")
-def _long_runs_compile_as_users_do(request):
-    """The processes that a `LONG_RUNS` file starts get XLA's default optimisation (autouse and module-scoped, so
-    it is in place before that file's module fixtures start theirs)."""
-    if request.path.name not in LONG_RUNS or not QUICK_COMPILE:
-        yield
-        return
-    with pytest.MonkeyPatch.context() as patch:
-        patch.setenv("XLA_FLAGS", " ".join(os.environ["XLA_FLAGS"].replace(QUICK_COMPILE, "").split()))
-        yield
 
 
 @pytest.fixture
