@@ -9,9 +9,10 @@ inherit the folder from the controller process, which loads this file first.
 
 Most tests' programs run for a second or less, and XLA's CPU compiler spends several seconds optimising each, so
 the session compiles at LLVM's lowest optimisation level and without XLA's MLIR fusion emitters
-(`PPN_JAX_TEST_XLA_FLAGS`; set it empty for XLA's defaults): the toy task's training chunk then compiles in 4 s
-instead of 14 on a 2-core CPU and runs in 2.3 s instead of 0.6, and the whole suite gains more on compiling than
-it loses on running. Neither setting changes a result beyond float rounding.
+(`PPN_JAX_TEST_XLA_FLAGS`; set it empty for XLA's defaults): a two-iteration training chunk of the toy task
+(PPN d=2, 2 seeds of 16 envs, 32 steps, 4 minibatches) then compiles in 4.3 s instead of 14.1 on a 2-core CPU
+(jax 0.10.2) and runs in 2.3 s instead of 0.6, and the whole suite gains more on compiling than it loses on
+running. Neither setting changes a result beyond float rounding.
 """
 
 import atexit
