@@ -19,8 +19,9 @@ import pytest
 from ppn_jax import checkpoint, runlog
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
-TOY = ["--config", os.path.join(ROOT, "configs/toy_balance_ppn_d2.yaml"), "--iterations_per_chunk", "2",
-       "--checkpoint_every", "4", "--keep_checkpoints", "2", "--progress", "false"]
+# 16 iterations of 512 steps: the toy policy balances by then (the evaluation test below relies on it)
+TOY = ["--config", os.path.join(ROOT, "configs/toy_balance_ppn_d2.yaml"), "--total_steps", str(512 * 16),
+       "--iterations_per_chunk", "2", "--checkpoint_every", "4", "--keep_checkpoints", "2", "--progress", "false"]
 
 
 def command(*args, script=None, **kwargs):
@@ -54,7 +55,7 @@ def snapshot(folder):
 
 @pytest.fixture(scope="module")
 def finished_run(tmp_path_factory):
-    """A toy run of 40 iterations, uninterrupted."""
+    """A toy run of 16 iterations, uninterrupted."""
     folder = tmp_path_factory.mktemp("runs")
     result = command(*TOY, "--run_dir", str(folder), "--run_name", "whole")
     assert result.returncode == 0, result.stderr[-2000:]
@@ -62,7 +63,7 @@ def finished_run(tmp_path_factory):
 
 
 def test_checkpoints_keep_the_last_k(finished_run):
-    assert checkpoint.saved_iterations(finished_run) == [36, 40]
+    assert checkpoint.saved_iterations(finished_run) == [12, 16]
 
 
 def test_sigterm_then_resume_gives_the_uninterrupted_run_bit_for_bit(finished_run, tmp_path):
@@ -80,13 +81,13 @@ def test_sigterm_then_resume_gives_the_uninterrupted_run_bit_for_bit(finished_ru
     saved = checkpoint.saved_iterations(run)
     assert saved, f"no checkpoint listed in {os.listdir(os.path.join(run, 'checkpoints'))}; stderr: {err[-3000:]}"
     stopped_at = saved[-1]
-    assert stopped_at < 40  # really interrupted
+    assert stopped_at < 16  # really interrupted
     assert max(r["iteration"] for r in runlog.read_metrics(str(metrics))) == stopped_at
     assert not os.path.exists(os.path.join(run, "summary.json"))
 
     result = command("--resume", run)
     assert result.returncode == 0, result.stderr[-2000:]
-    whole, resumed = raw_state(finished_run, 40), raw_state(run, 40)
+    whole, resumed = raw_state(finished_run, 16), raw_state(run, 16)
     for a, b in zip(jax.tree.leaves(whole), jax.tree.leaves(resumed), strict=True):
         np.testing.assert_array_equal(np.asarray(a), np.asarray(b))
     assert rows_without_time(run) == rows_without_time(finished_run)
@@ -101,20 +102,20 @@ def test_resume_refuses_overrides_that_change_the_program(finished_run):
 def test_resume_may_extend_the_run(finished_run, tmp_path):
     run = str(tmp_path / "longer")
     shutil.copytree(finished_run, run)
-    result = command("--resume", run, "--total_steps", str(512 * 44))
+    result = command("--resume", run, "--total_steps", str(512 * 20))
     assert result.returncode == 0, result.stderr[-2000:]
-    assert checkpoint.saved_iterations(run)[-1] == 44
+    assert checkpoint.saved_iterations(run)[-1] == 20
     rows = runlog.read_metrics(os.path.join(run, "metrics.jsonl"))
-    assert max(r["iteration"] for r in rows) == 44
-    # The learning rate anneals over the run's length: 40 iterations before the resume, 44 after it.
+    assert max(r["iteration"] for r in rows) == 20
+    # The learning rate anneals over the run's length: 16 iterations before the resume, 20 after it.
     rates = {r["iteration"]: r["learning_rate"] for r in rows}
     lr = rates[1]
-    np.testing.assert_allclose([rates[40], rates[41], rates[44]], [lr * (1 - 39 / 40), lr * (1 - 40 / 44),
-                                                                   lr * (1 - 43 / 44)], rtol=1e-5)
+    np.testing.assert_allclose([rates[16], rates[17], rates[20]], [lr * (1 - 15 / 16), lr * (1 - 16 / 20),
+                                                                   lr * (1 - 19 / 20)], rtol=1e-5)
 
 
 def damage_truncate(run):
-    state_dir = os.path.join(checkpoint.checkpoint_dir(run), "40", "state")
+    state_dir = os.path.join(checkpoint.checkpoint_dir(run), "16", "state")
     files = [os.path.join(d, f) for d, _, fs in os.walk(state_dir) for f in fs]
     biggest = max(files, key=os.path.getsize)
     with open(biggest, "r+b") as f:
@@ -122,7 +123,7 @@ def damage_truncate(run):
 
 
 def damage_garbage(run):
-    meta_dir = os.path.join(checkpoint.checkpoint_dir(run), "40", "meta")
+    meta_dir = os.path.join(checkpoint.checkpoint_dir(run), "16", "meta")
     for d, _, fs in os.walk(meta_dir):
         for f in fs:
             with open(os.path.join(d, f), "w") as out:
@@ -158,7 +159,7 @@ def test_bad_run_directory_gives_one_sentence_and_touches_nothing(finished_run, 
     shutil.copytree(finished_run, run)
     damage(run)
     before = snapshot(run)
-    result = command("--resume", run, "--total_steps", str(512 * 44))
+    result = command("--resume", run, "--total_steps", str(512 * 20))
     assert result.returncode == 2, result.stderr[-2000:]
     assert message in result.stderr and "Traceback" not in result.stderr
     assert snapshot(run) == before
@@ -190,7 +191,7 @@ def test_a_save_killed_midway_leaves_the_previous_checkpoint_loadable(tmp_path):
     assert checkpoint.saved_iterations(run) == [4]
     resumed = command("--resume", run)
     assert resumed.returncode == 0, resumed.stderr[-2000:]
-    assert checkpoint.saved_iterations(run) == [36, 40]
+    assert checkpoint.saved_iterations(run) == [12, 16]
 
 
 NAN_REWARDS = """
@@ -209,10 +210,10 @@ def test_non_finite_loss_stops_naming_iteration_and_seed_and_keeps_the_last_good
     run = str(tmp_path / "nan")
     shutil.copytree(finished_run, run)
     before = checkpoint.saved_iterations(run)
-    result = command("--resume", run, "--total_steps", str(512 * 48), script=NAN_REWARDS)
+    result = command("--resume", run, "--total_steps", str(512 * 24), script=NAN_REWARDS)
     assert result.returncode == 1, result.stderr[-2000:]
-    assert "non-finite loss or parameters at iteration 41, seed 0" in result.stderr
-    assert "the last good checkpoint is iteration 40" in result.stderr
+    assert "non-finite loss or parameters at iteration 17, seed 0" in result.stderr
+    assert "the last good checkpoint is iteration 16" in result.stderr
     assert checkpoint.saved_iterations(run) == before
 
 
@@ -253,7 +254,7 @@ def test_evaluation_command_writes_its_json(finished_run, mode):
     with open(os.path.join(finished_run, f"eval_{mode}_d2_deterministic.json")) as f:
         report = json.load(f)
     assert report["mode"] == mode and report["depth"] == 2 and report["episodes"] == 3
-    assert len(report["returns_by_seed"]["0"]) == 3 and report["iteration"] == 40
+    assert len(report["returns_by_seed"]["0"]) == 3 and report["iteration"] == 16
     assert report["mean_return"] > 50  # the trained toy policy balances in every mode
     assert set(report) >= {"mean_return_by_seed", "std_return", "lengths_by_seed", "deterministic"}
 
@@ -295,7 +296,7 @@ def test_sigterm_during_set_up_stops_before_training_with_a_resumable_checkpoint
     assert checkpoint.saved_iterations(run) == [0]
     result = command("--resume", run)
     assert result.returncode == 0, result.stderr[-2000:]
-    assert checkpoint.saved_iterations(run) == [36, 40]
+    assert checkpoint.saved_iterations(run) == [12, 16]
 
 
 ABANDONED_READS = """

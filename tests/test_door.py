@@ -100,7 +100,7 @@ def test_the_persistent_compilation_cache_is_on_by_default(tmp_path, monkeypatch
 def test_wandb_offline_logs_statistics_over_seeds(tmp_path, monkeypatch):
     monkeypatch.setenv("WANDB_MODE", "offline")
     monkeypatch.setenv("WANDB_SILENT", "true")
-    config = Config(task="toy_balance", num_envs=16, num_minibatches=4, episode_length=100, total_steps=16 * 128 * 10,
+    config = Config(task="toy_balance", num_envs=16, num_minibatches=4, episode_length=100, total_steps=16 * 32 * 4,
                     seeds=2, run_dir=str(tmp_path), run_name="wb", eval_episodes=0, progress=False, wandb="ppn-test")
     summary = train_run(config)
     runs = [d for d in os.listdir(os.path.join(summary["run_dir"], "wandb")) if d.startswith("offline-run-")]

@@ -29,8 +29,9 @@ class Point(Env):
 
 
 def test_an_env_object_trains_resumes_and_evaluates(tmp_path):
-    config = Config(task="point", num_envs=16, num_minibatches=4, episode_length=50, total_steps=16 * 128 * 20,
-                    seeds=2, run_dir=str(tmp_path), run_name="point", eval_episodes=2, progress=False)
+    config = Config(task="point", num_envs=16, unroll_length=32, num_minibatches=4, episode_length=50,
+                    total_steps=16 * 32 * 12, seeds=2, run_dir=str(tmp_path), run_name="point", eval_episodes=2,
+                    progress=False)
     summary = train_run(config, env=Point())
     # standing still scores 50 x E|x|^2 = -33 on average; the trained policy heads for the origin
     assert summary["eval_mean_return"] > -20.0

@@ -46,6 +46,16 @@ def setup(num_states, seed=0, noise=0.3):
     return net, params, batch, log_std
 
 
+def compiled_loss(net, log_std, settings):
+    """ppn_loss(params, batch, loss params) -> (loss, metrics) and its parameter gradient, each compiled as one
+    program: on a CPU that is quicker than running the gradient's hundreds of operations one by one."""
+
+    def loss(params, batch, loss_params):
+        return losses.ppn_loss(params, batch, log_std, net, settings, loss_params)
+
+    return jax.jit(loss), jax.jit(jax.grad(lambda *args: loss(*args)[0]))
+
+
 @pytest.mark.parametrize("regression", ["huber", "squared"])
 @pytest.mark.parametrize("clip_heads", [True, False])
 @pytest.mark.parametrize("depths", [(2, 2, 2), (3, 1, 2), (1, 0, 0)])
@@ -126,16 +136,15 @@ def test_remark_ppn_reduces_to_ppo2_in_loss_and_gradients(seed):
     coefs = loss_params(1, 0, 0)._replace(value_clip_eps=jnp.float32(COEFS[0]), alpha_h=jnp.float32(0.0))
     settings = losses.LossSettings(num_states=1, use_reward=False, regression="squared")
 
-    def ppn(p):
-        return losses.ppn_loss(p, batch, log_std, net, settings, coefs)[0]
+    ppn, ppn_grad = compiled_loss(net, log_std, settings)
 
     def ppo2(p):
         return ppo2_loss(p, net, batch.obs, batch.actions[:, 0], batch.advantages[:, 0], batch.returns[:, 0],
                          batch.logp_old[:, 0], batch.ref_value[:, 0], log_std, coefs.clip_eps, coefs.alpha_v)
 
-    np.testing.assert_allclose(float(ppn(params)), float(ppo2(params)), rtol=1e-6)
-    for g_ppn, g_ppo2 in zip(jax.tree.leaves(jax.grad(ppn)(params)), jax.tree.leaves(jax.grad(ppo2)(params)),
-                             strict=True):
+    np.testing.assert_allclose(float(ppn(params, batch, coefs)[0]), float(jax.jit(ppo2)(params)), rtol=1e-6)
+    for g_ppn, g_ppo2 in zip(jax.tree.leaves(ppn_grad(params, batch, coefs)),
+                             jax.tree.leaves(jax.jit(jax.grad(ppo2))(params)), strict=True):
         np.testing.assert_allclose(np.asarray(g_ppn), np.asarray(g_ppo2), rtol=1e-5, atol=1e-7)
 
 
@@ -147,17 +156,15 @@ def test_deeper_program_leaves_a_shallower_agents_loss_and_gradients_unchanged(d
     own_states = max(d_pi, d_v + 1, d_r)
     own_batch = jax.tree.map(lambda x: x[:, :own_states] if x.ndim > 1 and x.shape[1] == 4 else x, batch)
     traced = loss_params(*depths)
+    shared_loss, shared_grad = compiled_loss(net, log_std, losses.LossSettings(4, True, "huber"))
+    own_loss, own_grad = compiled_loss(net, log_std, losses.LossSettings(own_states, d_r > 0, "huber"))
 
-    def loss(p, b, settings):
-        return losses.ppn_loss(p, b, log_std, net, settings, traced)
-
-    shared, shared_metrics = loss(params, batch, losses.LossSettings(4, True, "huber"))
-    own, own_metrics = loss(params, own_batch, losses.LossSettings(own_states, d_r > 0, "huber"))
+    shared, shared_metrics = shared_loss(params, batch, traced)
+    own, own_metrics = own_loss(params, own_batch, traced)
     np.testing.assert_allclose(float(shared), float(own), rtol=1e-6)
     np.testing.assert_allclose(shared_metrics.value[:own_states], own_metrics.value, rtol=1e-6)
     assert float(jnp.max(jnp.abs(shared_metrics.policy[d_pi:]))) == 0.0
-    grads_shared = jax.grad(lambda p: loss(p, batch, losses.LossSettings(4, True, "huber"))[0])(params)
-    grads_own = jax.grad(lambda p: loss(p, own_batch, losses.LossSettings(own_states, d_r > 0, "huber"))[0])(params)
+    grads_shared, grads_own = shared_grad(params, batch, traced), own_grad(params, own_batch, traced)
     for a, b in zip(jax.tree.leaves(grads_shared), jax.tree.leaves(grads_own), strict=True):
         np.testing.assert_allclose(np.asarray(a), np.asarray(b), rtol=1e-5, atol=1e-7)
 
@@ -235,10 +242,10 @@ def test_stopped_encoder_gradients_leave_the_encoder_to_the_real_state_terms():
     """With the real state's terms at full weight and model gradients stopped at the encoder, the encoder's gradient
     is that of the depth-0 terms alone (d_pi=1, d_v=0, d_r=1), while the transition still learns from depth >= 1."""
     net, params, batch, log_std = setup(3)
-    settings = losses.LossSettings(3, True, "huber")
+    _, grad = compiled_loss(net, log_std, losses.LossSettings(3, True, "huber"))
 
     def grads(lp):
-        return jax.grad(lambda p: losses.ppn_loss(p, batch, log_std, net, settings, lp)[0])(params)["net"]["params"]
+        return grad(params, batch, lp)["net"]["params"]
 
     stopped = grads(loss_params(2, 2, 2, real_state_full=True, encoder_model_gradients=False))
     real_only = grads(loss_params(1, 0, 1, real_state_full=True))

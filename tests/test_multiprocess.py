@@ -16,7 +16,7 @@ from ppn_jax.launch import free_port
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 RUN = ["--task", "toy_balance", "--num_envs", "16", "--num_minibatches", "4", "--episode_length", "100",
-       "--total_steps", str(16 * 32 * 12), "--seeds", "4", "--iterations_per_chunk", "1", "--checkpoint_every", "2",
+       "--total_steps", str(16 * 32 * 8), "--seeds", "4", "--iterations_per_chunk", "1", "--checkpoint_every", "2",
        "--eval_episodes", "2", "--progress", "false"]
 
 
@@ -91,7 +91,7 @@ def test_two_processes_match_one_write_once_and_resume_in_one(reference, tmp_pat
     (_, err0), (out1, _) = finish(procs[0]), finish(procs[1])
     assert "Resume with" in err0 and out1 == ""
     stopped_at = checkpoint.saved_iterations(run)[-1]
-    assert 0 < stopped_at < 12
+    assert 0 < stopped_at < 8
     for dirpath, _, files in os.walk(run):
         if os.path.relpath(dirpath, run).split(os.sep)[0] == "checkpoints":
             continue  # orbax's multi-process save: every process writes its shards
@@ -122,7 +122,7 @@ def test_envs_over_two_processes_match_within_float_rounding_and_all_reduce(refe
 
 def test_a_killed_peer_ends_the_run_with_one_sentence_and_it_resumes(tmp_path):
     run = str(tmp_path / "killed")
-    proc = launched(*RUN, "--total_steps", str(16 * 32 * 40), "--run_dir", str(tmp_path), "--run_name", "killed")
+    proc = launched(*RUN, "--total_steps", str(16 * 32 * 16), "--run_dir", str(tmp_path), "--run_name", "killed")
     wait_for_rows(run, rows=4 * 3)  # past the checkpoint of iteration 2
     os.kill(_child_with_process_id(proc.pid, 1), signal.SIGKILL)
     killed = time.time()

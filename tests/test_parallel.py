@@ -25,7 +25,7 @@ assert len(jax.devices()) == 4, jax.devices()
 folder = sys.argv[1]
 checkpoint.quiet_logs()
 base = Config(task="toy_balance", num_envs=16, unroll_length=32, num_minibatches=4, episode_length=100,
-              iterations_per_chunk=2, total_steps=16 * 32 * 4, checkpoint_every=0, seeds=4, progress=False,
+              iterations_per_chunk=2, total_steps=16 * 32 * 2, checkpoint_every=0, seeds=4, progress=False,
               run_dir=folder)
 out = {}
 for mode in ("none", "seeds", "envs"):
@@ -44,7 +44,7 @@ for mode in ("seeds", "envs"):
     out[f"{mode}_layout"] = layout.describe()
 
 # Saved on one device, resumed on four; saved on four, resumed on one: both continue the same run.
-longer = {"total_steps": 16 * 32 * 8}
+longer = {"total_steps": 16 * 32 * 4}
 for run, mode in (("none", "seeds"), ("seeds", "none")):
     summary = train_run(resume_config(f"{folder}/{run}", {**longer, "parallel": mode}), f"{folder}/{run}")
     out[f"{run}_resumed_on_{mode}"] = summary["final_return_by_seed"]
@@ -89,7 +89,7 @@ def test_checkpoints_move_between_device_counts(four_devices):
     from ppn_jax import load_agents
 
     agents = load_agents(str(runs / "none"))  # resumed on four devices and saved from them; read on one here
-    assert agents.iteration == 8 and np.asarray(agents.obs_stats.mean).shape[0] == 4
+    assert agents.iteration == 4 and np.asarray(agents.obs_stats.mean).shape[0] == 4
 
 
 def test_uneven_splits_are_refused_in_one_sentence():

@@ -7,7 +7,7 @@ import pytest
 from ppn_jax import Config, make_train
 
 TOY = Config(task="toy_balance", num_envs=16, unroll_length=32, num_minibatches=4, episode_length=100,
-             iterations_per_chunk=10, total_steps=16 * 32 * 40)
+             iterations_per_chunk=10, total_steps=16 * 32 * 20)
 
 
 @pytest.mark.parametrize("variant", [
