@@ -20,7 +20,7 @@ def pendulum_run(tmp_path_factory):
         [sys.executable, os.path.join(ROOT, "train.py"),
          "--config", os.path.join(ROOT, "configs/inverted_pendulum_ppn_d2.yaml"),
          "--total_steps", "4096", "--iterations_per_chunk", "1", "--num_envs", "16", "--num_minibatches", "4",
-         "--seeds", "2", "--seed", "5", "--episode_length", "200", "--run_dir", str(folder), "--run_name", "run",
+         "--seeds", "2", "--seed", "5", "--episode_length", "100", "--run_dir", str(folder), "--run_name", "run",
          "--tensorboard", "true"],
         capture_output=True, text=True, timeout=900, cwd=ROOT,
     )
