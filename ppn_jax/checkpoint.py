@@ -267,11 +267,13 @@ def read_meta(run_dir: str, iteration: int) -> dict[str, Any]:
                  lambda manager: manager.restore(iteration, args=ocp.args.Composite(meta=ocp.args.JsonRestore())).meta)
 
 
-def check_compatible(meta: dict[str, Any], config: Config, obs_size: int, action_size: int, run_dir: str) -> None:
-    """Refuse a checkpoint made for another task, observation or action size, or seed count."""
-    for name, want in (("task", config.task), ("obs_size", obs_size), ("action_size", action_size),
-                       ("seeds", config.seeds)):
-        if meta.get(name) != want:
+def check_compatible(meta: dict[str, Any], config: Config, run_dir: str, obs_size: int | None = None,
+                     action_size: int | None = None) -> None:
+    """Refuse a checkpoint made for another task or seed count, or (where given) observation or action size: the
+    first two are known before the task's environment is built, so a wrong resume is refused without building it."""
+    for name, want in (("task", config.task), ("seeds", config.seeds), ("obs_size", obs_size),
+                       ("action_size", action_size)):
+        if want is not None and meta.get(name) != want:
             raise CheckpointError(
                 f"the checkpoint in {run_dir} was made with {name}={meta.get(name)!r}, but this run has "
                 f"{name}={want!r}."

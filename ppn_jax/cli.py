@@ -161,12 +161,13 @@ def main(argv: list[str] | None = None) -> int:
     start(where)  # before anything asks JAX for its devices
     from ppn_jax.checkpoint import CheckpointError, quiet_logs
     from ppn_jax.parallel import gpu_unused
-    from ppn_jax.runner import NonFiniteError, RunInterrupted, WriteFailed, train_run
+    from ppn_jax.runner import NonFiniteError, RunInterrupted, WriteFailed, check_resumes, train_run
     from ppn_jax.tasks import make_env
 
     try:
+        check_resumes([config], [resume_dir])
         make_env(config.task)  # a Playground name is known only to Playground's registry
-    except ConfigError as e:
+    except (ConfigError, CheckpointError) as e:
         print(f"error: {e}", file=sys.stderr)
         return 2
 

@@ -91,7 +91,7 @@ def _restore(trainer: Trainer, config: Config, run_dir: str, layout: parallel.Pl
     a resume may extend total_steps, which stretches the schedules."""
     iteration = checkpoint.latest_iteration(run_dir)
     meta = checkpoint.read_meta(run_dir, iteration)
-    checkpoint.check_compatible(meta, config, trainer.obs_size, trainer.action_size, run_dir)
+    checkpoint.check_compatible(meta, config, run_dir, trainer.obs_size, trainer.action_size)
     seeds, hparams = _init_args([config])
     abstract = trace_cache.output_shape(_init_program(trainer), (seeds, hparams), names and f"init\n{names}",
                                         out_shardings=parallel.everywhere(layout))
@@ -192,6 +192,15 @@ def _claim_here(configs: list[Config], resume_dirs: list[str | None], overwrite:
     return locks
 
 
+def check_resumes(configs: list[Config], resume_dirs: list[str | None]) -> None:
+    """CheckpointError for a resume whose newest checkpoint has no readable record or was made for another task
+    or seed count; found before the task's environment is built (tens of seconds for a large MJX task on a CPU)."""
+    for config, resume_dir in zip(configs, resume_dirs, strict=True):
+        if resume_dir is not None:
+            iteration = checkpoint.latest_iteration(resume_dir)
+            checkpoint.check_compatible(checkpoint.read_meta(resume_dir, iteration), config, resume_dir)
+
+
 def _check_length(config: Config, run_dir: str, iteration: int) -> None:
     """ConfigError for a resume whose total_steps the saved run has already reached or passed."""
     if iteration < config.num_iterations:
@@ -270,6 +279,7 @@ def train_runs(configs: list[Config], resume_dirs: list[str | None] | None = Non
     with _StopOnSignal() as stop:
         start = time.time()
         lead = configs[0]
+        check_resumes(configs, resume_dirs)
         trainer = make_train(lead, tuple(configs[1:]), env)
         num_agents = sum(c.seeds for c in configs)
         layout = parallel.plan(lead, num_agents)
