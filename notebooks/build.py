@@ -46,13 +46,13 @@ quickstart = [
 from ppn_jax import Config, train_run
 
 task = "toy_balance" if SMOKE else "inverted_pendulum"
-sizes = dict(num_envs=16, num_minibatches=4, episode_length=100, total_steps=16 * 32 * 20) if SMOKE else \\
-    dict(total_steps=300_000)
+sizes = dict(num_envs=16, num_minibatches=4, episode_length=100, total_steps=16 * 32 * 8, iterations_per_chunk=4) \\
+    if SMOKE else dict(total_steps=300_000, iterations_per_chunk=10)
 runs_dir = tempfile.mkdtemp()
 summaries = {}
 for algo, extra in [("ppn", {"depth": 2}), ("ppo2", {})]:
     config = Config(task=task, algo=algo, seeds=3, run_dir=runs_dir, run_name=algo,
-                    iterations_per_chunk=10, checkpoint_every=0, eval_episodes=5, **sizes, **extra)
+                    checkpoint_every=0, eval_episodes=5, **sizes, **extra)
     summaries[algo] = train_run(config)
     print(algo, "final return per seed:", summaries[algo]["final_return_by_seed"])'''),
     new_markdown_cell("## Learning curves"),
@@ -114,9 +114,10 @@ act = jax.jit(load_policy(summaries["ppn"]["run_dir"], seed=0))
 obs = envs.reset(env, jax.random.PRNGKey(1), 4).obs
 print("actions:", np.round(np.asarray(act(obs)), 3))
 
-config = agents.config.replace(total_steps=agents.config.total_steps + agents.config.batch_size * 10)
+more_iterations = agents.config.iterations_per_chunk
+config = agents.config.replace(total_steps=agents.config.total_steps + agents.config.batch_size * more_iterations)
 longer = train_run(config, resume_dir=summaries["ppn"]["run_dir"])
-print("after resuming for 10 more iterations:", longer["final_return_by_seed"])'''),
+print(f"after resuming for {more_iterations} more iterations:", longer["final_return_by_seed"])'''),
 ]
 
 seed_sweep = [
@@ -130,8 +131,8 @@ import numpy as np
 from ppn_jax import Config, hyperparams, make_train
 
 task = "toy_balance" if SMOKE else "inverted_pendulum"
-sizes = dict(num_envs=16, num_minibatches=4, episode_length=100, total_steps=16 * 32 * 10) if SMOKE else \\
-    dict(total_steps=200_000)
+sizes = dict(num_envs=16, num_minibatches=4, episode_length=100, total_steps=16 * 32 * 5, iterations_per_chunk=5) \\
+    if SMOKE else dict(total_steps=200_000)
 config = Config(task=task, algo="ppn", depth=2, **sizes)
 trainer = make_train(config)
 

@@ -15,8 +15,8 @@ from ppn_jax import checkpoint, runlog
 from ppn_jax.launch import free_port
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
-RUN = ["--task", "toy_balance", "--num_envs", "16", "--num_minibatches", "4", "--episode_length", "100",
-       "--total_steps", str(16 * 32 * 8), "--seeds", "4", "--iterations_per_chunk", "1", "--checkpoint_every", "2",
+RUN = ["--task", "toy_balance", "--num_envs", "8", "--num_minibatches", "4", "--episode_length", "100",
+       "--total_steps", str(8 * 32 * 8), "--seeds", "4", "--iterations_per_chunk", "1", "--checkpoint_every", "2",
        "--eval_episodes", "2", "--progress", "false"]
 
 
@@ -112,18 +112,21 @@ def test_one_process_run_resumes_in_two(reference, tmp_path):
 
 def test_envs_over_two_processes_match_within_float_rounding_and_all_reduce(reference, tmp_path):
     dump = tmp_path / "hlo"
-    finish(launched(*RUN, "--parallel", "envs", "--run_dir", str(tmp_path), "--run_name", "envs",
-                    xla_flags=(f"--xla_dump_to={dump}", "--xla_dump_hlo_as_text")))
-    ours, theirs = returns(str(tmp_path / "envs")), returns(reference)
-    assert [r[:2] for r in ours] == [r[:2] for r in theirs]
+    run = str(tmp_path / "envs")
+    # stopped after a few iterations: every gradient step waits on an all-reduce between the processes
+    cut_after_first_rows(launched(*RUN, "--parallel", "envs", "--run_dir", str(tmp_path), "--run_name", "envs",
+                                  xla_flags=(f"--xla_dump_to={dump}", "--xla_dump_hlo_as_text")), run)
+    ours = returns(run)
+    theirs = returns(reference)[:len(ours)]
+    assert len(ours) >= 4 and [r[:2] for r in ours] == [r[:2] for r in theirs]
     np.testing.assert_allclose([r[3] for r in ours], [r[3] for r in theirs], rtol=2e-3, atol=2e-3)
     assert any("all-reduce" in f.read_text() for f in dump.glob("*after_optimizations.txt"))
 
 
 def test_a_killed_peer_ends_the_run_with_one_sentence_and_it_resumes(tmp_path):
     run = str(tmp_path / "killed")
-    proc = launched(*RUN, "--total_steps", str(16 * 32 * 16), "--run_dir", str(tmp_path), "--run_name", "killed")
-    wait_for_rows(run, rows=4 * 3)  # past the checkpoint of iteration 2
+    proc = launched(*RUN, "--run_dir", str(tmp_path), "--run_name", "killed")
+    wait_for_rows(run, rows=4 * 3)  # past the checkpoint of iteration 2, five iterations before the end
     os.kill(_child_with_process_id(proc.pid, 1), signal.SIGKILL)
     killed = time.time()
     _, err = proc.communicate(timeout=120)

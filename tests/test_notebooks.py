@@ -12,6 +12,8 @@ NOTEBOOKS = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file_
 @pytest.mark.parametrize("name", ["quickstart.ipynb", "seed_sweep.ipynb"])
 def test_notebook_runs_in_smoke_size(name, monkeypatch):
     monkeypatch.setenv("SMOKE", "1")
+    if name == "seed_sweep.ipynb":  # one program that trains 12 agents: XLA's defaults run it faster than they compile
+        monkeypatch.setenv("XLA_FLAGS", os.environ["XLA_FLAGS"].replace(os.environ["PPN_JAX_TEST_XLA_FLAGS"], ""))
     notebook = nbformat.read(os.path.join(NOTEBOOKS, name), as_version=4)
     NotebookClient(notebook, timeout=600, kernel_name="python3",
                    resources={"metadata": {"path": NOTEBOOKS}}).execute()

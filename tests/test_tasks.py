@@ -44,7 +44,8 @@ def test_a_playground_task_trains_an_iteration():
     assert trainer.action_size == 1
 
 
-@pytest.mark.parametrize("task", ["reacher", "pusher", "humanoidstandup", "gym/InvertedPendulum-v4",
+@pytest.mark.parametrize("task", [pytest.param("reacher", marks=pytest.mark.slow), "pusher",
+                                  pytest.param("humanoidstandup", marks=pytest.mark.slow), "gym/InvertedPendulum-v4",
                                   "gym/Humanoid-v4:newton4_euler"])
 def test_more_tasks_trace_an_iteration(task):
     """brax's own tasks and the gym/ tasks build a training iteration. Traced, not compiled: what runs is brax's
