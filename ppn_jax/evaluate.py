@@ -131,17 +131,21 @@ def run_episodes(
 
 def run_seeds(env, net: Network, params, obs_stats, log_std, obs_clip, seeds, names: str | None = None,
               **episode_options) -> EpisodeResults:
-    """`run_episodes` for every seed at once, on the host afterwards: params, obs_stats (or None), log_std, obs_clip
-    and seeds ([N] uint32, `program.agent_seeds`: seed s runs with the key `jax.random.PRNGKey(s)`) have a leading
-    seed axis [N, ...]; results are [N, episodes].
+    """`run_episodes` for every seed at once, on the host afterwards: params, obs_stats (or None), log_std ([N] or
+    [N, A]), obs_clip and seeds ([N] uint32, `program.agent_seeds`: seed s runs with the key
+    `jax.random.PRNGKey(s)`) have a leading seed axis [N, ...]; results are [N, episodes].
 
     The program is kept per (env, net, options, argument shapes and shardings): the runs of one shared training
     program, or of one task and depth in a sweep's ablation, evaluate with one compilation (minutes saved on an MJX
     task). names: what identifies env and net across processes (`program_names`), so that a later start reads the
     trace (`trace_cache`); None (a user's env object) traces it in every process."""
-    if episode_options.get("mode", "mpc") == "mpc":
-        episode_options["depth"] = 1  # mpc plans one step at any depth: one program for all of them
+    # mpc plans one step at any depth, and an unnamed mode is mpc: one program (and one kept trace) for all of them
+    if episode_options.setdefault("mode", "mpc") == "mpc":
+        episode_options["depth"] = 1
     options = tuple(sorted(episode_options.items()))
+    if np.ndim(log_std) == 1:  # a scheduled log-std per seed: as a learned one's [N, A], so both share a program
+        xp = np if isinstance(log_std, np.ndarray) else jnp
+        log_std = xp.broadcast_to(log_std[:, None], (len(seeds), env.action_size))
     args = (params, obs_stats, log_std, obs_clip, seeds)
     leaves, tree = jax.tree.flatten(args)
     signature = (env, net, options, names, tree,

@@ -188,8 +188,10 @@ def _write(path: str, entry) -> None:
 
 def _key(names: str, leaves, in_tree, flat_in, out_shardings) -> str:
     """A digest of everything the traced program depends on besides `fn`'s own code."""
+    # Without in_shardings every argument is on one device or the host (`_trace`): the trace is the same for all.
+    placed = (lambda x: str(getattr(x, "sharding", None))) if flat_in is not None else (lambda x: "")
     parts = [names, _describe(in_tree), str(out_shardings), str(flat_in),
-             repr([(x.shape, str(x.dtype), str(getattr(x, "sharding", None))) for x in leaves]),
+             repr([(x.shape, str(x.dtype), placed(x)) for x in leaves]),
              repr([(d.platform, d.device_kind, d.id) for d in jax.devices()]),
              repr([(flag, str(getattr(jax.config, flag))) for flag in _TRACING_FLAGS]),
              _source_digest()]

@@ -1,6 +1,7 @@
 """Checkpoints, exact resume, interruption, bad input, non-finite stops, load_policy and the evaluation command.
 
-All on the toy task through the real command (subprocesses), so signals, exit codes and fresh processes are real.
+All on the toy task through the real command: as subprocesses where signals, a killed save or a fresh process are
+what is tested, in this process (`cli.main`, `evaluate.main`) where the exit code and stderr suffice.
 """
 
 import json
@@ -16,7 +17,7 @@ import numpy as np
 import orbax.checkpoint as ocp
 import pytest
 
-from ppn_jax import checkpoint, runlog
+from ppn_jax import checkpoint, cli, evaluate, runlog
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 # 16 iterations of 512 steps: the toy policy balances by then (the evaluation test below relies on it)
@@ -27,6 +28,12 @@ TOY = ["--config", os.path.join(ROOT, "configs/toy_balance_ppn_d2.yaml"), "--tot
 def command(*args, script=None, **kwargs):
     argv = [sys.executable, "-c", script, *args] if script else [sys.executable, os.path.join(ROOT, "train.py"), *args]
     return subprocess.run(argv, capture_output=True, text=True, cwd=ROOT, timeout=600, **kwargs)
+
+
+def in_process(capsys, *args):
+    """(exit code, stderr) of the training command run in this process."""
+    code = cli.main(list(args))
+    return code, capsys.readouterr().err
 
 
 def raw_state(run_dir, iteration):
@@ -93,10 +100,10 @@ def test_sigterm_then_resume_gives_the_uninterrupted_run_bit_for_bit(finished_ru
     assert rows_without_time(run) == rows_without_time(finished_run)
 
 
-def test_resume_refuses_overrides_that_change_the_program(finished_run):
-    result = command("--resume", finished_run, "--num_envs", "8")
-    assert result.returncode == 2
-    assert "num_envs cannot be changed when resuming" in result.stderr
+def test_resume_refuses_overrides_that_change_the_program(finished_run, capsys):
+    code, err = in_process(capsys, "--resume", finished_run, "--num_envs", "8")
+    assert code == 2
+    assert "num_envs cannot be changed when resuming" in err
 
 
 def test_resume_may_extend_the_run(finished_run, tmp_path):
@@ -154,20 +161,20 @@ def damage_no_checkpoints(run):
     (damage_config, "does not parse as YAML"),
     (damage_no_checkpoints, "has no checkpoint to resume from"),
 ])
-def test_bad_run_directory_gives_one_sentence_and_touches_nothing(finished_run, tmp_path, damage, message):
+def test_bad_run_directory_gives_one_sentence_and_touches_nothing(finished_run, tmp_path, damage, message, capsys):
     run = str(tmp_path / "damaged")
     shutil.copytree(finished_run, run)
     damage(run)
     before = snapshot(run)
-    result = command("--resume", run, "--total_steps", str(512 * 20))
-    assert result.returncode == 2, result.stderr[-2000:]
-    assert message in result.stderr and "Traceback" not in result.stderr
+    code, err = in_process(capsys, "--resume", run, "--total_steps", str(512 * 20), "--progress", "false")
+    assert code == 2, err[-2000:]
+    assert message in err and "Traceback" not in err
     assert snapshot(run) == before
 
 
-def test_missing_run_directory(tmp_path):
-    result = command("--resume", str(tmp_path / "nothing"))
-    assert result.returncode == 2 and "does not exist" in result.stderr
+def test_missing_run_directory(tmp_path, capsys):
+    code, err = in_process(capsys, "--resume", str(tmp_path / "nothing"))
+    assert code == 2 and "does not exist" in err
 
 
 KILL_MID_SAVE = """
@@ -247,10 +254,9 @@ def test_load_policy_in_a_fresh_process_reproduces_the_training_time_policy(fini
 
 
 @pytest.mark.parametrize("mode", ["mpc", "trajectory", "repeat"])
-def test_evaluation_command_writes_its_json(finished_run, mode):
-    result = subprocess.run([sys.executable, "-m", "ppn_jax.evaluate", finished_run, "--episodes", "3", "--mode",
-                             mode, "--deterministic"], capture_output=True, text=True, cwd=ROOT, timeout=600)
-    assert result.returncode == 0, result.stderr[-2000:]
+def test_evaluation_command_writes_its_json(finished_run, mode, capsys):
+    code = evaluate.main([finished_run, "--episodes", "3", "--mode", mode, "--deterministic"])
+    assert code == 0, capsys.readouterr().err[-2000:]
     with open(os.path.join(finished_run, f"eval_{mode}_d2_deterministic.json")) as f:
         report = json.load(f)
     assert report["mode"] == mode and report["depth"] == 2 and report["episodes"] == 3

@@ -63,14 +63,15 @@ def test_train_command_writes_the_run_directory(pendulum_run):
 
 
 def test_evaluate_with_render_writes_html_and_mp4(pendulum_run):
-    """The evaluation command with --render on that run (MuJoCo renders through EGL)."""
+    """The evaluation command with --render on that run (MuJoCo renders through EGL); deterministic, 10 episodes:
+    the run's own final evaluation, whose kept trace the command reads."""
     run = pendulum_run
-    result = subprocess.run([sys.executable, "-m", "ppn_jax.evaluate", str(run), "--episodes", "2", "--render"],
+    result = subprocess.run([sys.executable, "-m", "ppn_jax.evaluate", str(run), "--deterministic", "--render"],
                             capture_output=True, text=True, timeout=900, cwd=ROOT)
     assert result.returncode == 0, result.stderr[-3000:]
-    report = json.loads((run / "eval_mpc_d2.json").read_text())
+    report = json.loads((run / "eval_mpc_d2_deterministic.json").read_text())
     assert report["task"] == "inverted_pendulum"
-    assert {k: len(v) for k, v in report["returns_by_seed"].items()} == {"5": 2, "6": 2}
+    assert {k: len(v) for k, v in report["returns_by_seed"].items()} == {"5": 10, "6": 10}
     for seed in (5, 6):
         html = (run / f"episode_seed{seed}.html").read_text()
         assert "<html" in html.lower() and "new Viewer(" in html and len(html) > 5_000  # the viewer and its system

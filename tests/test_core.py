@@ -16,7 +16,7 @@ def test_scan_rollout_equals_a_python_loop_over_f_core():
     obs = jax.random.normal(k2, (5, 4))
     S = 4
     actions = jax.random.normal(k3, (5, S, 2))
-    pred = core.predict(net, params, obs, actions, S, with_reward=True)
+    pred = jax.jit(lambda p, o, a: core.predict(net, p, o, a, S, with_reward=True))(params, obs, actions)
 
     s = net.encode(params, obs)
     np.testing.assert_allclose(pred.value[:, 0], net.value(params, s), rtol=1e-6)
@@ -65,8 +65,8 @@ def test_projection_can_be_turned_off():
 def test_bfloat16_layers_keep_float32_parameters_and_outputs_near_float32(kind):
     full, mixed = (make_network(kind, 3, hidden_size=128, dtype=d) for d in ("float32", "bfloat16"))
     k1, k2, k3 = jax.random.split(jax.random.PRNGKey(3), 3)
-    params = full.init(k1, jnp.zeros(6), jnp.zeros(3))
-    mixed_params = mixed.init(k1, jnp.zeros(6), jnp.zeros(3))
+    params = jax.jit(full.init)(k1, jnp.zeros(6), jnp.zeros(3))
+    mixed_params = jax.jit(mixed.init)(k1, jnp.zeros(6), jnp.zeros(3))
     assert jax.tree.structure(params) == jax.tree.structure(mixed_params)
     assert all(x.dtype == jnp.float32 for x in jax.tree.leaves(mixed_params))
     obs, action = jax.random.normal(k2, (64, 6)), jax.random.normal(k3, (64, 3))

@@ -65,7 +65,7 @@ def test_per_segment_resets_restart_ended_envs_from_the_segments_fresh_states():
 def test_mjx_task_steps_with_a_stable_compiled_type(task):
     """Real MJX: reset and step compile once; a stepped state has the reset state's types (no weak types)."""
     env = tasks.make_env(task)
-    state = envs.reset(env, jax.random.PRNGKey(0), 2)
+    state = jax.jit(lambda k: envs.reset(env, k, 2))(jax.random.PRNGKey(0))  # as the trainer resets: compiled
     action = jnp.zeros((2, env.action_size))
     step = jax.jit(lambda s, k: envs.step(env, s, action, envs.fresh_states(env, k, 2), episode_length=1000))
     next_state, result = step(state, jax.random.PRNGKey(1))

@@ -81,20 +81,24 @@ def test_run_episodes_counts_only_the_first_episode(mode):
 
 def test_run_seeds_compiles_once_for_many_runs_of_one_task():
     # Loaded twice (as a sweep's ablation loads each run), the env and network are the same objects, so the second
-    # run's evaluation reuses the first one's program.
+    # run's evaluation reuses the first one's program. The first evaluates as the training command's final
+    # evaluation does (log-std [N], no mode named), the second as the evaluation command (a loaded run's [N, A], mpc
+    # at the run's depth): one program, so the command finds the run's kept trace.
     env, net = tasks.make_env("toy_balance"), make_network("ppn", 2, hidden_size=16)
     assert env is tasks.make_env("toy_balance") and net is make_network("ppn", 2, hidden_size=16)
     seeds = 3
     params = jax.vmap(lambda k: net.init(k, jnp.zeros(envs.observation_size(env)), jnp.zeros(2)))(
         jax.random.split(jax.random.PRNGKey(0), seeds))
     seeds_ = agent_seeds(7, seeds)
-    options = dict(mode="trajectory", depth=2, num_episodes=4, episode_length=30)
+    options = dict(num_episodes=4, episode_length=30, deterministic=False)
     before = len(evaluate._PROGRAMS)
-    first = evaluate.run_seeds(env, net, params, None, jnp.zeros((seeds, 2)), jnp.full(seeds, 10.0), seeds_, **options)
+    first = evaluate.run_seeds(env, net, params, None, np.full(seeds, -0.5, np.float32), jnp.full(seeds, 10.0),
+                               seeds_, **options)
     other = jax.tree.map(lambda x: x + 0.1, params)
-    second = evaluate.run_seeds(env, net, other, None, jnp.zeros((seeds, 2)), jnp.full(seeds, 10.0), seeds_, **options)
+    second = evaluate.run_seeds(env, net, other, None, np.full((seeds, 2), -0.5, np.float32), jnp.full(seeds, 10.0),
+                                seeds_, mode="mpc", depth=2, **options)
     assert len(evaluate._PROGRAMS) == before + 1
     assert first.returns.shape == second.returns.shape == (seeds, 4)
-    expected = run_episodes(env, net, jax.tree.map(lambda x: x[1], other), None, jnp.zeros(2), jax.random.PRNGKey(8),
-                            **options)  # seed 8: the second of 7, 8, 9
+    expected = run_episodes(env, net, jax.tree.map(lambda x: x[1], other), None, jnp.full(2, -0.5),
+                            jax.random.PRNGKey(8), **options)  # seed 8: the second of 7, 8, 9
     np.testing.assert_allclose(second.returns[1], expected.returns, rtol=1e-5)

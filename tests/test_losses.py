@@ -19,6 +19,10 @@ def loss_params(d_pi, d_v, d_r, clip_heads=True, real_state_full=False, encoder_
                              jnp.bool_(clip_heads), jnp.bool_(real_state_full), jnp.bool_(encoder_model_gradients))
 
 
+# core.predict compiled as one program (see compiled_loss)
+predict = jax.jit(core.predict, static_argnums=(0, 4, 5))
+
+
 def setup(num_states, seed=0, noise=0.3):
     """A PPN network with random parameters and a random batch whose references lie near its predictions."""
     net = make_network("ppn", ACT, hidden_size=16)
@@ -27,7 +31,7 @@ def setup(num_states, seed=0, noise=0.3):
     obs = jax.random.normal(keys[1], (B, OBS))
     actions = jax.random.normal(keys[2], (B, num_states, ACT))
     log_std = jnp.full((ACT,), -0.5)
-    pred = core.predict(net, params["net"], obs, actions, num_states, True)
+    pred = predict(net, params["net"], obs, actions, num_states, True)
     logp = distribution.log_prob(actions, pred.mean, log_std)
 
     def near(x, k):
@@ -178,7 +182,7 @@ def single_head_coefs(head):
 @pytest.mark.parametrize("head", ["policy", "value", "reward"])
 def test_gradient_is_zero_where_the_clipped_term_is_selected(head):
     net, params, batch, log_std = setup(1)
-    pred = core.predict(net, params["net"], batch.obs, batch.actions, 1, True)
+    pred = predict(net, params["net"], batch.obs, batch.actions, 1, True)
     logp = distribution.log_prob(batch.actions, pred.mean, log_std)
     eps = 0.2
     # Push every reference so that the prediction lies outside the clip range, moving away from the target.
@@ -190,13 +194,13 @@ def test_gradient_is_zero_where_the_clipped_term_is_selected(head):
     )
     settings = losses.LossSettings(num_states=1, use_reward=True, regression="huber")
     coefs = single_head_coefs(head)._replace(clip_eps=jnp.float32(eps))
-    grads, metrics = jax.grad(losses.ppn_loss, has_aux=True)(params, batch, log_std, net, settings, coefs)
+    loss, grad = compiled_loss(net, log_std, settings)
+    _, metrics = loss(params, batch, coefs)
     assert float(getattr(metrics, f"{head}_clip_frac")[0]) == 1.0
-    assert all(float(jnp.max(jnp.abs(g))) == 0.0 for g in jax.tree.leaves(grads))
+    assert all(float(jnp.max(jnp.abs(g))) == 0.0 for g in jax.tree.leaves(grad(params, batch, coefs)))
     # and the same batch with the heads unclipped ('none') does move the value and reward heads
     if head != "policy":
-        unclipped = coefs._replace(clip_heads=jnp.bool_(False))
-        grads = jax.grad(lambda p: losses.ppn_loss(p, batch, log_std, net, settings, unclipped)[0])(params)
+        grads = grad(params, batch, coefs._replace(clip_heads=jnp.bool_(False)))
         assert any(float(jnp.max(jnp.abs(g))) > 0.0 for g in jax.tree.leaves(grads))
 
 

@@ -26,7 +26,7 @@ folder = sys.argv[1]
 checkpoint.quiet_logs()
 base = Config(task="toy_balance", num_envs=16, unroll_length=32, num_minibatches=4, episode_length=100,
               iterations_per_chunk=2, total_steps=16 * 32 * 2, checkpoint_every=0, seeds=4, progress=False,
-              run_dir=folder)
+              eval_episodes=0, run_dir=folder)
 out = {}
 for mode in ("none", "seeds", "envs"):
     summary = train_run(base.replace(parallel=mode, run_name=mode))

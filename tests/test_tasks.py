@@ -38,7 +38,7 @@ def test_brax_tasks_are_brax_registry():
 
 def test_a_playground_task_trains_an_iteration():
     trainer = make_train(Config(task="playground/CartpoleBalance", **TINY))
-    state, metrics = jax.jit(trainer.iteration)(trainer.init(jax.random.PRNGKey(0)))
+    state, metrics = jax.jit(trainer.iteration)(jax.jit(trainer.init)(jax.random.PRNGKey(0)))
     assert all(bool(jnp.all(jnp.isfinite(x))) for x in jax.tree.leaves(metrics.loss))
     assert state.rollout.env_state.obs.shape == (4, trainer.obs_size)
     assert trainer.action_size == 1
@@ -83,15 +83,18 @@ def test_unknown_playground_name_and_missing_extra(monkeypatch):
     assert "not installed" in tasks.listing()
 
 
-def test_list_tasks_and_unknown_names_at_the_command(tmp_path):
-    run = lambda *args: subprocess.run([sys.executable, "train.py", *args], cwd=ROOT, capture_output=True, text=True)
-    listed = run("--list_tasks")
-    assert listed.returncode == 0 and "humanoidstandup" in listed.stdout and "playground/CheetahRun" in listed.stdout
-    assert ":newton4_euler: newton4, and the semi-implicit Euler integrator" in listed.stdout
+def test_list_tasks_and_unknown_names_at_the_command(tmp_path, capsys):
+    from ppn_jax import cli
+
+    assert cli.main(["--list_tasks"]) == 0
+    listed = capsys.readouterr().out
+    assert "humanoidstandup" in listed and "playground/CheetahRun" in listed
+    assert ":newton4_euler: newton4, and the semi-implicit Euler integrator" in listed
     for name, message in (("reacherx", "task='reacherx' is not accepted"),
                           ("playground/Nope", "MuJoCo Playground has no environment 'Nope'")):
-        out = run("--task", name, "--run_dir", str(tmp_path), "--run_name", "x")
-        assert out.returncode == 2 and out.stdout == ""
-        assert out.stderr.strip().splitlines() == [f"error: {out.stderr.split('error: ', 1)[1].strip()}"]
-        assert message in out.stderr
+        code = cli.main(["--task", name, "--run_dir", str(tmp_path), "--run_name", "x"])
+        out, err = capsys.readouterr()
+        assert code == 2 and out == ""
+        assert err.strip().splitlines() == [f"error: {err.split('error: ', 1)[1].strip()}"]
+        assert message in err
     assert os.listdir(tmp_path) == []
