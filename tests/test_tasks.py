@@ -46,7 +46,7 @@ def test_a_playground_task_trains_an_iteration():
 
 @pytest.mark.parametrize("task", [pytest.param("reacher", marks=pytest.mark.slow), "pusher",
                                   pytest.param("humanoidstandup", marks=pytest.mark.slow), "gym/InvertedPendulum-v4",
-                                  "gym/Humanoid-v4:newton4_euler"])
+                                  pytest.param("gym/Humanoid-v4:newton4_euler", marks=pytest.mark.slow)])
 def test_more_tasks_trace_an_iteration(task):
     """brax's own tasks and the gym/ tasks build a training iteration. Traced, not compiled: what runs is brax's
     code and the env layer, which test_envs.py and test_command.py run on other MJX tasks, and the gym/ models,
