@@ -341,7 +341,7 @@ def _train(trainer: Trainer, configs: list[Config], run_dirs: list[str], layout,
                                done_iterations * lead.batch_size)
     train_start = time.time()
     try:
-        if stop.signal_name:
+        if _stopping(stop):
             if any(done_iterations not in checkpoint.saved_iterations(d) for d in run_dirs):
                 save(done_iterations, members)
             raise interrupted(done_iterations)
@@ -368,15 +368,14 @@ def _train(trainer: Trainer, configs: list[Config], run_dirs: list[str], layout,
             last = iteration == lead.num_iterations
             if deadline is not None and time.time() > deadline and not stop.signal_name:
                 stop.signal_name = "the deadline"
-            if distributed.any_process(bool(stop.signal_name)) and not stop.signal_name:
-                stop.signal_name = "another process's stop"  # every process saves the same iteration
-            if last or stop.signal_name or (lead.checkpoint_every and iteration % lead.checkpoint_every == 0):
+            stopping = _stopping(stop)
+            if last or stopping or (lead.checkpoint_every and iteration % lead.checkpoint_every == 0):
                 save(iteration, members)
             steps = iteration * lead.batch_size
             recent = list(runlog.final_returns(members[0].rows, last=3).values())
             progress.update(steps, (steps - done_iterations * lead.batch_size) * num_agents / elapsed,
                             float(np.mean(recent)) if recent else None, elapsed)
-            if stop.signal_name and not last:
+            if stopping and not last:
                 raise interrupted(iteration)
     except (OSError, rundir.RunDirError) as e:
         raise _write_failed(e, run_dirs) from None
@@ -405,6 +404,16 @@ def _train(trainer: Trainer, configs: list[Config], run_dirs: list[str], layout,
                 raise _write_failed(e, run_dirs) from None
         summaries.append(summary)
     return summaries
+
+
+def _stopping(stop: _StopOnSignal) -> bool:
+    """Whether the run stops here, one answer for every process: a signal that reaches one process only, or
+    reaches it after the others have asked, stops them all at the same iteration (their collectives and saves would
+    otherwise wait for each other)."""
+    if distributed.any_process(bool(stop.signal_name)):
+        stop.signal_name = stop.signal_name or "another process's stop"
+        return True
+    return False
 
 
 def _write_failed(error: Exception, run_dirs: list[str]) -> WriteFailed:
