@@ -313,7 +313,13 @@ def _train(trainer: Trainer, configs: list[Config], run_dirs: list[str], layout,
     compiled = parallel.compile_chunk(layout, jax.vmap(trainer.train_chunk), state, names and f"chunk\n{names}")
     chunk = compiled.call
     compile_s = time.time() - start
-    _say(f"compiled in {compile_s:.1f}s{' (its trace kept from an earlier start)' if compiled.loaded else ''}; "
+    # What a start spends where: building the task, init and resume before the chunk; then the chunk's own trace
+    # (or the read of its kept trace) and XLA's compile (or the read of the compilation cache's program).
+    compile_parts = {"set_up": round(compile_s - compiled.trace_s - compiled.xla_s, 2),
+                     "trace": round(compiled.trace_s, 2), "xla": round(compiled.xla_s, 2)}
+    kept = "its trace kept from an earlier start; " if compiled.loaded else ""
+    _say(f"compiled in {compile_s:.1f}s ({kept}set-up {compile_parts['set_up']:.1f}s, tracing "
+         f"{compiled.trace_s:.1f}s, XLA {compiled.xla_s:.1f}s); "
          f"{lead.num_iterations} iterations of {lead.batch_size} steps x {num_agents} agents")
 
     sizes = (trainer.obs_size, trainer.action_size)
@@ -389,7 +395,8 @@ def _train(trainer: Trainer, configs: list[Config], run_dirs: list[str], layout,
     summaries = []
     final = shared(state) if any(m.config.eval_episodes for m in members) else None
     for m in members:
-        summary = _summary(m.config, m.run_dir, m.rows, compile_s, train_s, steps * m.config.seeds)
+        summary = _summary(m.config, m.run_dir, m.rows, compile_s, compile_parts, train_s,
+                           steps * m.config.seeds)
         summary["trained_from_iteration"] = done_iterations  # a resumed run's train_s and sps cover only this part
         if len(members) > 1:
             summary["program_sps"] = round(steps * num_agents / max(train_s, 1e-9), 1)
@@ -444,7 +451,8 @@ def _non_finite(metrics, first_iteration: int, first_seed: int, run_dir: str) ->
             + (f"; the last good checkpoint is iteration {kept[-1]}." if kept else "."))
 
 
-def _summary(config: Config, run_dir: str, rows: list[dict], compile_s: float, train_s: float, steps: int) -> dict:
+def _summary(config: Config, run_dir: str, rows: list[dict], compile_s: float, compile_parts: dict, train_s: float,
+             steps: int) -> dict:
     return {
         "run_dir": run_dir,
         "task": config.task,
@@ -453,6 +461,7 @@ def _summary(config: Config, run_dir: str, rows: list[dict], compile_s: float, t
         "env_steps": config.num_iterations * config.batch_size,
         **runlog.return_summary(rows),
         "compile_s": round(compile_s, 2),
+        "compile_parts_s": compile_parts,
         "train_s": round(train_s, 2),
         "sps": round(steps / max(train_s, 1e-9), 1),
         "device": str(jax.devices()[0]),

@@ -22,6 +22,7 @@ import importlib.util
 import os
 import pickle
 import tempfile
+import time
 from collections.abc import Callable
 from typing import Any, NamedTuple
 
@@ -38,11 +39,15 @@ _TRACING_FLAGS = ("jax_enable_x64", "jax_default_prng_impl", "jax_threefry_parti
 
 class Compiled(NamedTuple):
     """A compiled program: `call` takes and gives the pytrees `fn` does; `executable` is JAX's compiled object (its
-    HLO: `executable.as_text()`); `loaded` says whether the trace came from the folder."""
+    HLO: `executable.as_text()`); `loaded` says whether the trace came from the folder. `trace_s`: seconds spent
+    tracing and lowering it (or reading its kept trace); `xla_s`: seconds in XLA's compile (or reading the compiled
+    program from the compilation cache)."""
 
     call: Callable[..., Any]
     executable: Any
     loaded: bool
+    trace_s: float
+    xla_s: float
 
 
 def use_compilation_cache(folder: str) -> None:
@@ -73,16 +78,22 @@ def compile_program(fn: Callable, args: tuple, names: str | None, in_shardings: 
     def plain() -> Compiled:
         jitted = jax.jit(fn, in_shardings=in_shardings, out_shardings=out_shardings,
                          donate_argnums=tuple(range(len(args))) if donate else ())
-        executable = jitted.lower(*args).compile()
-        return Compiled(executable, executable, loaded=False)
+        begin = time.perf_counter()
+        lowered = jitted.lower(*args)
+        traced = time.perf_counter()
+        executable = lowered.compile()
+        return Compiled(executable, executable, False, traced - begin, time.perf_counter() - traced)
 
+    begin = time.perf_counter()
     trace = _trace(fn, args, names, in_shardings, out_shardings)
     if trace.exported is None:  # no folder, several processes, or a program JAX cannot export: as jax.jit does
         return plain()
     leaves = jax.tree.leaves(args)
     try:
-        compiled = jax.jit(trace.exported.call, in_shardings=trace.flat_in_shardings, out_shardings=out_shardings,
-                           donate_argnums=tuple(range(len(leaves))) if donate else ()).lower(*leaves).compile()
+        lowered = jax.jit(trace.exported.call, in_shardings=trace.flat_in_shardings, out_shardings=out_shardings,
+                          donate_argnums=tuple(range(len(leaves))) if donate else ()).lower(*leaves)
+        traced = time.perf_counter()
+        compiled = lowered.compile()
     except Exception:  # an exported program this JAX cannot compile back: a real error recurs in the plain compile
         return plain()
 
@@ -92,7 +103,7 @@ def compile_program(fn: Callable, args: tuple, names: str | None, in_shardings: 
             raise ValueError(f"the program was compiled for arguments {trace.in_tree}, not {call_tree}")
         return jax.tree.unflatten(trace.out_tree, compiled(*call_leaves))
 
-    return Compiled(call, compiled, trace.loaded)
+    return Compiled(call, compiled, trace.loaded, traced - begin, time.perf_counter() - traced)
 
 
 def output_shape(fn: Callable, args: tuple, names: str | None, in_shardings: Any = None,

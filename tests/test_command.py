@@ -57,6 +57,8 @@ def test_train_command_writes_the_run_directory(pendulum_run):
     assert any(r["episode_return"] is not None for r in rows)  # the pole falls early under a random policy
     summary = json.loads((run / "summary.json").read_text())
     assert set(summary["final_return_by_seed"]) == {"5", "6"} and summary["env_steps"] == 4096
+    parts = summary["compile_parts_s"]  # where the start's time went: set-up, the chunk's trace, XLA's compile
+    assert min(parts.values()) >= 0 and abs(sum(parts.values()) - summary["compile_s"]) < 0.05
     assert any(name.startswith("events") for name in os.listdir(run / "tensorboard"))
     assert {"loss/mean", "loss/std", "loss/min", "loss/max"} <= scalar_tags(run / "tensorboard")  # all seeds
     assert (run / "learning_curve.png").exists() and "eval_mean_return" in summary

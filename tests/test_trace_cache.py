@@ -46,6 +46,7 @@ def test_a_second_compile_reads_the_trace_and_computes_the_same(folder):
     assert not first.loaded and len(traces) == 1
     again = trace_cache.compile_program(counting(traces), args(), "step v1")
     assert again.loaded and len(traces) == 1  # not traced
+    assert min(first.trace_s, first.xla_s, again.trace_s, again.xla_s) > 0
     (carry, _), (carry2, metrics2) = first.call(*args()), again.call(*args())
     np.testing.assert_array_equal(carry.x, carry2.x)
     np.testing.assert_array_equal(carry.x, np.arange(4.0) * 2 + 3)
@@ -145,7 +146,7 @@ def test_a_second_training_command_reads_its_traces_and_trains_and_evaluates_the
         summaries.append(json.loads(result.stdout))
         logs.append(result.stderr)
         programs.append(sorted(os.listdir(kept)))
-    assert "trace kept" not in logs[0] and "(its trace kept from an earlier start)" in logs[1]
+    assert "trace kept" not in logs[0] and "(its trace kept from an earlier start;" in logs[1]
     # the observation size's reset, init, chunk and the final evaluation, each kept by the first command and read,
     # not added to, by the second
     assert len(programs[0]) == 4 and all(p.endswith(".program") for p in programs[0]) and programs[1] == programs[0]
