@@ -79,8 +79,9 @@ levers: |
      rollout's overhead by the reset's share; measured in the H100 table (the per-segment row against ppo2). Not
      exact (an env ending twice in one segment restarts both episodes from one state). Its 1M-step learning check,
      `python -m ppn_jax.sweep configs/sweeps/reset_states.yaml` (PPO2 and PPN d=2, 5 seeds, against the baseline's
-     runs), finds it level with the default on inverted_pendulum and inverted_double_pendulum (docs/results.md,
-     "Fresh states once per segment"); it stays opt-in until hopper and walker2d are checked too.
+     runs) on hopper, walker2d and the two pendulums, finds PPN d=2 level with the default on all four and PPO2
+     level on the pendulums but behind on hopper and walker2d (docs/results.md, "Fresh states once per
+     segment"), so it stays opt-in.
   2. *The depth rollout as straight-line code* (`unroll_depth`, the default): on a GPU each iteration of an XLA
      while loop ends with a copy of its condition to the host and keeps XLA from fusing across iterations; the
      loss's depth rollout is such a loop in each of the 320 minibatch steps. Measured in the H100 table (unrolled

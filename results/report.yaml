@@ -190,20 +190,29 @@ experiments:
       inverted_double_pendulum). A task without a row has no results yet.
     commands:
       - >-
+        python -m ppn_jax.sweep configs/sweeps/reset_states.yaml --only hopper_ppo2_per_segment
+        hopper_ppn_d2_per_segment
+      - >-
+        python -m ppn_jax.sweep configs/sweeps/reset_states.yaml --only walker2d_ppo2_per_segment
+        walker2d_ppn_d2_per_segment
+      - >-
         python -m ppn_jax.sweep configs/sweeps/reset_states.yaml --only inverted_pendulum_ppo2_per_segment
         inverted_pendulum_ppn_d2_per_segment
       - >-
         python -m ppn_jax.sweep configs/sweeps/reset_states.yaml --only inverted_double_pendulum_ppo2_per_segment
         inverted_double_pendulum_ppn_d2_per_segment
     machines: >-
-      CPU with mujoco and mujoco-mjx 4.1.0, a task's two runs in one program; the controls as in the baseline
-      comparison.
+      CPU (2 cores) with jax 0.10.2, mujoco and mujoco-mjx 4.1.0, brax 0.14.2, a task's two runs in one program
+      (hopper's and walker2d's side by side); the controls as in the baseline comparison.
     controls_from: baseline
     findings: |
-      On both pendulums per_segment learns as every_step does: on inverted_pendulum every seed of both runs ends
-      at the episode's cap in training and evaluation, as the controls do, and on inverted_double_pendulum both
-      runs are ahead of their every_step controls in mean, neither significantly. The default stays every_step,
-      which is exact, until hopper and walker2d are checked too (the spec lists their runs).
+      PPN d=2 learns with per_segment as with every_step on all four tasks: within noise of its every_step control on
+      hopper, walker2d and the pendulums (ahead in mean on hopper and walker2d). PPO2 does not: on hopper and
+      walker2d, whose episodes end most often, it is well behind its 15-seed every_step control in mean, significantly
+      on walker2d and nearly so on hopper (before any correction for the table's several tests), while on the
+      pendulums it is level (every seed at the cap on inverted_pendulum). With 5 seeds of such noisy tasks that is no
+      proof of a cost, but it is no evidence of parity either, so the default stays every_step, which is exact, and
+      per_segment stays an opt-in for speed where a task's episodes rarely end early.
   gym_baseline:
     title: "The baseline comparison on Gymnasium's tasks"
     question: |
