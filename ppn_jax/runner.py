@@ -281,27 +281,32 @@ def train_runs(configs: list[Config], resume_dirs: list[str | None] | None = Non
         lead = configs[0]
         check_resumes(configs, resume_dirs)
         trainer = make_train(lead, tuple(configs[1:]), env)
+        set_up = {"task": time.time() - start}  # building the task, network and optimiser
         num_agents = sum(c.seeds for c in configs)
         layout = parallel.plan(lead, num_agents)
         names = None if env is not None else _program_names(configs)
         locks = _claim(configs, resume_dirs, overwrite)
         run_dirs = [lock.path for lock in locks]
         try:
+            before_init = time.time()
             state, done_iterations = _start_states(trainer, configs, resume_dirs, layout, names)
+            set_up["init"] = time.time() - before_init  # the init program (compiled and run) or the restore
             _prepare_dirs(configs, resume_dirs, run_dirs, done_iterations)
         except BaseException:
             for lock, resume_dir in zip(locks, resume_dirs, strict=True):
                 lock.abandon(discard=resume_dir is None)  # a new run's directory goes back to holding nothing
             raise
         try:
-            return _train(trainer, configs, run_dirs, layout, state, done_iterations, start, stop, deadline, names)
+            return _train(trainer, configs, run_dirs, layout, state, done_iterations, start, set_up, stop,
+                          deadline, names)
         finally:
             for lock in locks:
                 lock.release()
 
 
 def _train(trainer: Trainer, configs: list[Config], run_dirs: list[str], layout, state, done_iterations: int,
-           start: float, stop: _StopOnSignal, deadline: float | None, names: str | None) -> list[dict]:
+           start: float, set_up: dict, stop: _StopOnSignal, deadline: float | None,
+           names: str | None) -> list[dict]:
     """The chunk loop of `train_runs` over prepared, locked run directories, then the runs' summaries."""
     lead = configs[0]
     num_agents = sum(c.seeds for c in configs)
@@ -313,13 +318,15 @@ def _train(trainer: Trainer, configs: list[Config], run_dirs: list[str], layout,
     compiled = parallel.compile_chunk(layout, jax.vmap(trainer.train_chunk), state, names and f"chunk\n{names}")
     chunk = compiled.call
     compile_s = time.time() - start
-    # What a start spends where: building the task, init and resume before the chunk; then the chunk's own trace
-    # (or the read of its kept trace) and XLA's compile (or the read of the compilation cache's program).
-    compile_parts = {"set_up": round(compile_s - compiled.trace_s - compiled.xla_s, 2),
-                     "trace": round(compiled.trace_s, 2), "xla": round(compiled.xla_s, 2)}
+    # What a start spends where: the task, the init program or restore, the training program's own trace (or the
+    # read of its kept trace) and XLA's compile (or the compilation cache's read); "other" is the rest (checks,
+    # locks, placing the state).
+    parts = {**set_up, "trace": compiled.trace_s, "xla": compiled.xla_s}
+    parts["other"] = compile_s - sum(parts.values())
+    compile_parts = {name: round(seconds, 2) for name, seconds in parts.items()}
     kept = "its trace kept from an earlier start; " if compiled.loaded else ""
-    _say(f"compiled in {compile_s:.1f}s ({kept}set-up {compile_parts['set_up']:.1f}s, tracing "
-         f"{compiled.trace_s:.1f}s, XLA {compiled.xla_s:.1f}s); "
+    _say(f"compiled in {compile_s:.1f}s ({kept}task {parts['task']:.1f}s, init {parts['init']:.1f}s, tracing "
+         f"{parts['trace']:.1f}s, XLA {parts['xla']:.1f}s, other {parts['other']:.1f}s); "
          f"{lead.num_iterations} iterations of {lead.batch_size} steps x {num_agents} agents")
 
     sizes = (trainer.obs_size, trainer.action_size)
