@@ -117,7 +117,13 @@ levers: |
      `python train.py --task ant --seeds 15 --total_steps 20480 --eval_episodes 0` twice with one cache folder:
      on an H200 (jax 0.11.2, mujoco 4.0.1, mujoco-mjx 3.17.0) the first start compiled in 37.4 s (49.5 s wall),
      the second, from the kept trace and compiled program, in 5.3 s (15.2 s wall). The pair shows what a cached
-     start still costs with the lever in place; the lever against its absence was not timed on a GPU.
+     start still costs with the lever in place; the lever against its absence was not timed on a GPU. Where a
+     first start's time goes, as the log's "compiled in" line splits it (task, init program, the training
+     program's trace, XLA's compile),
+     on a 2-core CPU (jax 0.10.2, mujoco-mjx 4.1.0) for `python train.py --task ant --seeds 15 --total_steps 2048
+     --iterations_per_chunk 1 --eval_episodes 0` twice with one cache folder: 50.1 s (task 1.2, init 16.7, trace
+     5.9, XLA 26.3), then 1.8 s (init 0.6, trace read 0.2, XLA read 1.0). The init program (the MJX reset of
+     every env, compiled apart from the training program) is a third of the first start.
   7. *One program for every run length*: `total_steps` reaches the programs as an argument (`HyperParams`; the
      learning-rate and std schedules divide by it) rather than as a constant, and the kept traces are keyed
      without it, so a run of another length, or a resume that extends a run, reads its programs from the caches.
