@@ -281,7 +281,7 @@ def train_runs(configs: list[Config], resume_dirs: list[str | None] | None = Non
         lead = configs[0]
         check_resumes(configs, resume_dirs)
         trainer = make_train(lead, tuple(configs[1:]), env)
-        set_up = {"task": time.time() - start}  # building the task, network and optimiser
+        set_up = {"task": time.time() - start}  # the resume checks, then building the task, network and optimiser
         num_agents = sum(c.seeds for c in configs)
         layout = parallel.plan(lead, num_agents)
         names = None if env is not None else _program_names(configs)
