@@ -151,9 +151,25 @@ levers: |
      cores the two compiles share the CPU, so the training program's trace (6.0 to 10.5 s) and XLA compile slow
      down, and a first start gains 6 to 8 s of the init's 17 to 18; a cached start stays at 1.5 to 1.7 s. A GPU
      host (16 cores beside the card) has the cores to spare.
-  9. Not built yet: fewer, larger kernels in the transition; selecting only the fields the next step reads when
-     an episode ends (not exact: brax's tasks read derived fields of the state before a step); compiling the final
-     evaluation's program on a thread while the first chunks train (on a GPU the host waits then).
+  9. *The final evaluation's program compiled while training*: the evaluation of every seed's final policy
+     (`eval_episodes`, on by default) compiled its program after the last chunk, an MJX task's episode loop,
+     while the device stood idle. Now, once the first chunk is dispatched, the main thread traces and lowers the
+     program for stand-ins of the final state (arrays of its shapes and dtypes, taken as the final state is
+     taken), and XLA compiles it on a thread of its own while the chunks train; the evaluation at the end waits for
+     that compile where it has not finished (`evaluate.compile_seeds_beside`). Predicted: on a GPU, where the host
+     waits while the chunks train, the evaluation's compile leaves the end of every first start; on a CPU, where
+     compile and training share the cores, the compile's time moves into training and little is gained. The same
+     program evaluates the same arguments, so the same results; the test suite checks that the evaluation finds
+     the program begun beside training rather than compiling its own, alone and for runs sharing a program.
+     `summary.json` now keeps the evaluation's time at the end, `eval_s`. Measured on a 2-core CPU (jax 0.10.2,
+     mujoco-mjx 4.1.0), `python -m ppn_jax --task ant --seeds 15 --total_steps 20480 --iterations_per_chunk 1
+     --eval_episodes 10`, each start with a fresh cache folder, alternating before and after: the wall time
+     outside the start and training (the imports, the evaluation and its compile, the summary) fell from 37.4 and 37.4 s to
+     19.6 and 18.6 s, of which the evaluation took 10.8 and 10.3 s; training rose from 61.6 and 60.1 s to 72.2 and
+     68.4 s while the compile shared its cores; 140.8 and 138.3 s wall before, 131.4 and 126.4 s after, the same
+     evaluation return (867.1) each time.
+  10. Not built yet: fewer, larger kernels in the transition; selecting only the fields the next step reads when
+      an episode ends (not exact: brax's tasks read derived fields of the state before a step).
 many_gpus: |
   ## Many GPUs
 

@@ -181,6 +181,29 @@ def comparison_table(results: list[dict[str, Any]], control_results: list[dict[s
     return out + [""] if out else []
 
 
+def pair_table(results: list[dict[str, Any]], pairs: list[list[str]]) -> list[str]:
+    """Welch's p between the named pairs of variants (labels as `variant` writes them), per task where both ran:
+    comparisons within one experiment that its controls do not make. A pair that no task has raises ValueError."""
+    rows = []
+    for first, second in pairs:
+        found = False
+        for task in sorted({r["task"] for r in results}):
+            by_label = {variant(r): r for r in results if r["task"] == task}
+            if first in by_label and second in by_label:
+                found = True
+                a, b = (by_label[label] for label in (first, second))
+                p = welch_p(list(a["final_return_by_seed"].values()), list(b["final_return_by_seed"].values()))
+                rows.append(f"| {task} | {first} | {pm(*stats(a['final_return_by_seed']))} [{a['seeds']}] | {second} | "
+                            f"{pm(*stats(b['final_return_by_seed']))} [{b['seeds']}] | "
+                            + ("" if p is None else f"{p:.3f}") + " |")
+        if not found:
+            raise ValueError(f"the pair {first!r} / {second!r} is not among the experiment's variants of any task")
+    if not rows:
+        return []
+    return ["Welch's t-test between pairs of variants of the experiment (two-sided p).", "",
+            "| task | variant | return | against | return | p |", "| --- | --- | --- | --- | --- | --- |", *rows, ""]
+
+
 def ablation_table(results: list[dict[str, Any]]) -> list[str]:
     """The transition ablation: per run, mean +- std over seeds of the return under each action-selection mode."""
     if not results:

@@ -12,6 +12,7 @@ jit-able.
 
 from __future__ import annotations
 
+import concurrent.futures
 import os
 from collections.abc import Callable
 from typing import NamedTuple
@@ -137,12 +138,43 @@ def run_seeds(env, net: Network, params, obs_stats, log_std, obs_clip, seeds, na
 
     The program is kept per (env, net, options, argument shapes and shardings): the runs of one shared training
     program, or of one task and depth in a sweep's ablation, evaluate with one compilation (minutes saved on an MJX
-    task). names: what identifies env and net across processes (`program_names`), so that a later start reads the
-    trace (`trace_cache`); None (a user's env object) traces it in every process."""
+    task), and one that `compile_seeds_beside` began is waited for rather than compiled again. names: what
+    identifies env and net across processes (`program_names`), so that a later start reads the trace
+    (`trace_cache`); None (a user's env object) traces it in every process."""
+    call = _seeds_call(env, net, (params, obs_stats, log_std, obs_clip, seeds), names, episode_options)
+    program = _PROGRAMS.get(call.signature)
+    if isinstance(program, concurrent.futures.Future):
+        # a compile that failed on the other thread is done again here, where its error reaches the caller
+        program = program.result() if program.exception() is None else None
+    if program is None:
+        program = call.lower().compile()
+    _PROGRAMS[call.signature] = program
+    return parallel.to_host(program.call(*call.args))
+
+
+def compile_seeds_beside(pool: concurrent.futures.Executor, env, net: Network, params, obs_stats, log_std, obs_clip,
+                         seeds, names: str | None = None, **episode_options) -> None:
+    """Begin `run_seeds`' program for arguments like these (the same pytrees, shapes, dtypes and placement; their
+    values are not read): traced and lowered on this thread, under its JAX settings, then compiled by XLA on
+    `pool`, which holds no Python lock meanwhile. A later `run_seeds` with such arguments waits for that compile;
+    nothing is begun where the program is kept already."""
+    call = _seeds_call(env, net, (params, obs_stats, log_std, obs_clip, seeds), names, episode_options)
+    if call.signature not in _PROGRAMS:
+        _PROGRAMS[call.signature] = pool.submit(call.lower().compile)
+
+
+class _SeedsCall(NamedTuple):
+    signature: tuple  # what the compiled program depends on: its key in _PROGRAMS
+    args: tuple  # run_seeds' arguments as the program takes them
+    lower: Callable[[], trace_cache.Lowered]
+
+
+def _seeds_call(env, net: Network, args: tuple, names: str | None, episode_options: dict) -> _SeedsCall:
     # mpc plans one step at any depth, and an unnamed mode is mpc: one program (and one kept trace) for all of them
     if episode_options.setdefault("mode", "mpc") == "mpc":
         episode_options["depth"] = 1
     options = tuple(sorted(episode_options.items()))
+    params, obs_stats, log_std, obs_clip, seeds = args
     if np.ndim(log_std) == 1:  # a scheduled log-std per seed: as a learned one's [N, A], so both share a program
         xp = np if isinstance(log_std, np.ndarray) else jnp
         log_std = xp.broadcast_to(log_std[:, None], (len(seeds), env.action_size))
@@ -150,13 +182,16 @@ def run_seeds(env, net: Network, params, obs_stats, log_std, obs_clip, seeds, na
     leaves, tree = jax.tree.flatten(args)
     signature = (env, net, options, names, tree,
                  tuple((np.shape(x), getattr(x, "dtype", type(x)), getattr(x, "sharding", None)) for x in leaves))
-    if signature not in _PROGRAMS:
-        _PROGRAMS[signature] = trace_cache.compile_program(
-            _seeds_program(env, net, options), args, names and f"evaluate\n{names}\n{options}").call
-    return parallel.to_host(_PROGRAMS[signature](*args))
+
+    def lower() -> trace_cache.Lowered:
+        return trace_cache.lower_program(_seeds_program(env, net, options), args,
+                                         names and f"evaluate\n{names}\n{options}")
+
+    return _SeedsCall(signature, args, lower)
 
 
-_PROGRAMS: dict = {}  # run_seeds' compiled programs of this process, by their signature
+# run_seeds' programs of this process by their signature: compiled, or a Future of one compiling on another thread
+_PROGRAMS: dict = {}
 
 
 def program_names(config) -> str:

@@ -169,6 +169,7 @@ def experiment_section(name: str, results: list[dict[str, Any]], notes: dict[str
     if notes.get("controls_from"):
         comparison += analysis.comparison_table(
             results, [r for r in all_results if r["experiment"] == notes["controls_from"] and not r.get("options")])
+    comparison += analysis.pair_table(results, notes.get("pairs") or [])
     out += comparison + cdf_tables(results) + analysis.ablation_table([r for r in results if r.get("ablation")])
     out += [f"![{name}](figures/{name}.png)", ""] + _text(notes.get("findings"))
     return out

@@ -409,6 +409,9 @@ def _train(trainer: Trainer, configs: list[Config], run_dirs: list[str], layout,
 
     progress = runlog.Progress(lead.num_iterations * lead.batch_size, lead.progress and jax.process_index() == 0,
                                done_iterations * lead.batch_size)
+    evaluating = any(m.config.eval_episodes for m in members)
+    # The evaluations' programs compile on this thread pool while the chunks train: on a GPU the host waits then.
+    evaluation_pool = concurrent.futures.ThreadPoolExecutor(1, thread_name_prefix="evaluation-compile")
     train_start = time.time()
     try:
         if _stopping(stop):
@@ -418,6 +421,8 @@ def _train(trainer: Trainer, configs: list[Config], run_dirs: list[str], layout,
         per_chunk = lead.iterations_per_chunk
         for c in range(done_iterations // per_chunk, lead.num_chunks):
             state, metrics = chunk(state)
+            if evaluating and c == done_iterations // per_chunk:  # traced here while the device runs the chunk
+                _compile_evaluations(evaluation_pool, trainer, members, state, names is None)
             metrics = parallel.to_host(metrics)
             iteration = (c + 1) * per_chunk
             elapsed = time.time() - train_start
@@ -450,6 +455,7 @@ def _train(trainer: Trainer, configs: list[Config], run_dirs: list[str], layout,
     except (OSError, rundir.RunDirError) as e:
         raise _write_failed(e, run_dirs) from None
     finally:
+        evaluation_pool.shutdown(wait=False)  # a stop need not wait here for an evaluation it will not run
         progress.close()
         for m in members:
             m.close()
@@ -457,7 +463,7 @@ def _train(trainer: Trainer, configs: list[Config], run_dirs: list[str], layout,
     train_s = time.time() - train_start
     steps = (lead.num_iterations - done_iterations) * lead.batch_size
     summaries = []
-    final = shared(state) if any(m.config.eval_episodes for m in members) else None
+    final = shared(_evaluated(state)) if evaluating else None
     for m in members:
         summary = _summary(m.config, m.run_dir, m.rows, timing, train_s, steps * m.config.seeds)
         summary["trained_from_iteration"] = done_iterations  # a resumed run's train_s and sps cover only this part
@@ -465,7 +471,9 @@ def _train(trainer: Trainer, configs: list[Config], run_dirs: list[str], layout,
             summary["program_sps"] = round(steps * num_agents / max(train_s, 1e-9), 1)
             summary["shared_program_with"] = [o.run_dir for o in members if o is not m]
         if m.config.eval_episodes:
+            evaluated = time.time()
             summary.update(evaluate_final(trainer, m.config, m.take(final), names is None))
+            summary["eval_s"] = round(time.time() - evaluated, 2)
         if jax.process_index() == 0:
             try:
                 runlog.write_json(os.path.join(m.run_dir, "summary.json"), summary, indent=2)
@@ -533,24 +541,51 @@ def _summary(config: Config, run_dir: str, rows: list[dict], timing: _StartTimin
 
 
 def evaluate_final(trainer: Trainer, config: Config, state, own_env: bool) -> dict:
-    """Deterministic mpc episodes of every seed's final policy (vmapped over seeds) of the run `config`; own_env:
-    the trainer's env is a user's object rather than the task's."""
+    """Deterministic mpc episodes of every seed's final policy (vmapped over seeds) of the run `config`, from its
+    agents' `_evaluated` part of the state; own_env: the trainer's env is a user's object rather than the task's."""
     from ppn_jax.evaluate import program_names, run_seeds
-    from ppn_jax.trainer import current_log_std
 
-    # The log-std read on the host where this process holds the whole state (no small program to compile for it);
-    # a state spread over processes computes it as a global array.
-    xp = np if _held_here(state.env_steps) else jnp
-    results = run_seeds(
-        trainer.env, trainer.network, state.params["net"],
-        state.obs_stats if config.normalize_observations else None,
-        current_log_std(state, xp)[1], state.hparams.obs_clip, agent_seeds(config.seed + 10_000, config.seeds),
-        None if own_env else program_names(config),
-        num_episodes=config.eval_episodes, episode_length=config.episode_length, deterministic=True,
-    )
+    results = run_seeds(trainer.env, trainer.network, names=None if own_env else program_names(config),
+                        **_evaluation_args(config, state))
     per_seed = results.returns.mean(axis=1)
     return {
         "eval_return_by_seed": {str(config.seed + k): float(v) for k, v in enumerate(per_seed)},
         "eval_mean_return": float(per_seed.mean()),
         "eval_std_return": float(per_seed.std()),
     }
+
+
+def _evaluated(state):
+    """The part of a (stacked) state that the final evaluation reads."""
+    return state.replace(opt_state=None, return_stats=None, rollout=None, key=None, iteration=None)
+
+
+def _evaluation_args(config: Config, state) -> dict:
+    """`evaluate.run_seeds`' arguments for the final evaluation of the run `config` from its agents' `_evaluated`
+    state, copied to the host where this process holds it whole (so that the log-std is read there, compiling no
+    small program); a state spread over processes keeps its global arrays."""
+    from ppn_jax.trainer import current_log_std
+
+    state = _on_host(state)
+    xp = np if _held_here(state.env_steps) else jnp
+    return {"params": state.params["net"], "obs_stats": state.obs_stats if config.normalize_observations else None,
+            "log_std": current_log_std(state, xp)[1], "obs_clip": state.hparams.obs_clip,
+            "seeds": agent_seeds(config.seed + 10_000, config.seeds), "num_episodes": config.eval_episodes,
+            "episode_length": config.episode_length, "deterministic": True}
+
+
+def _compile_evaluations(pool: concurrent.futures.Executor, trainer: Trainer, members: list[_Member], state,
+                         own_env: bool) -> None:
+    """Begin the final evaluations' programs (`evaluate.compile_seeds_beside`) while training runs, for stand-ins
+    of the runs' final states: arrays of ones of the shapes and dtypes of `state`'s evaluated part, taken and
+    copied as `_train` takes the final state, so that the evaluation finds them under its own arguments."""
+    from ppn_jax.evaluate import compile_seeds_beside, program_names
+
+    part = _evaluated(state)
+    if not all(_held_here(x) for x in jax.tree.leaves(part)):
+        return  # spread over processes: compiled by every process at the end, as the evaluation's collectives need
+    stand_in = jax.tree.map(lambda x: np.ones(x.shape, x.dtype), part)  # ones: the log-std schedule divides by one
+    for m in members:
+        if m.config.eval_episodes:
+            compile_seeds_beside(pool, trainer.env, trainer.network, names=None if own_env else
+                                 program_names(m.config), **_evaluation_args(m.config, m.take(stand_in)))

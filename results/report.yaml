@@ -20,7 +20,9 @@ paper_after: |
   PPN is ahead of PPO2 significantly on ant (d=2) and swimmer (d=1), level on halfcheetah, humanoid (d=2) and
   inverted_pendulum (all at its cap), behind in mean within noise on walker2d and inverted_double_pendulum, and
   behind significantly on hopper, at both depths, and on humanoid at d=1. The hopper section below finds what
-  explains the hopper gap.
+  explains the hopper gap: the real state's weight in PPN's per-depth averages, and the value loss (with
+  baselines' squared value loss, which the paper's PPO2 most likely kept, PPN d=2 is ahead of PPO2 on hopper, as
+  in the paper, at 10 seeds at the edge of significance).
 gym_paper: |
   The same comparison on Gymnasium's own -v4 tasks, the successors of the paper's -v2 tasks (same models,
   observations, rewards and termination; `gym/` tasks in the guide), beside the paper's PPN and OpenAI
@@ -66,8 +68,8 @@ experiments:
       The losses follow the paper (they match an independent NumPy version of its objective, and PPO2 through the
       trainer matches an independently written PPO2 update), so the cause lies in what the objective does on this
       task. Each ablation changes one thing; PPO2 and PPN d=2 train in the same program as controls, 50 agents
-      side by side, 5 seeds each; the controls and the real state at full weight also have seeds 5-9 (10 seeds),
-      from a program of those three runs:
+      side by side, 5 seeds each; the controls, the real state at full weight and the squared-loss pair also
+      have seeds 5-9 (10 seeds), from programs of their own:
 
       | variant | what it tests |
       | --- | --- |
@@ -100,12 +102,16 @@ experiments:
       - >-
         python -m ppn_jax.sweep configs/sweeps/hopper_gap.yaml --only hopper_ppo2_seed5 hopper_ppn_d2_seed5
         hopper_ppn_d2_realfull_seed5
+      - python -m ppn_jax.sweep configs/sweeps/hopper_gap.yaml --only hopper_ppo2_squared_seed5 hopper_ppn_d2_squared_seed5
     machines: >-
       H200, the 50 agents of the first command in one program; the projection-off pair and the squared-loss pair:
       CPU with mujoco and mujoco-mjx 4.1.0, 10 agents in one program each; seeds 5-9: CPU (2 cores) with mujoco
-      and mujoco-mjx 4.1.0, 15 agents in one program (each result's summary holds its program's compile and
-      training time, for the last command that trained it).
+      and mujoco-mjx 4.1.0, 15 agents in one program, and the squared-loss pair's, 10 (each result's summary
+      holds its program's compile and training time, for the last command that trained it).
     controls_from: baseline
+    pairs:
+      - [PPO2 (squared loss), PPN d=2 (squared loss)]
+      - [PPO2 (no projection), PPN d=2 (no projection)]
     findings: |
       - **The real state's weight closes most of the gap.** With the real state's terms at full weight, PPN d=2
         is level with PPO2 (against both PPO2 controls, at 10 and at 15 seeds) and ahead of PPN d=2 in mean
@@ -127,10 +133,12 @@ experiments:
         both PPN d=2 controls significantly; PPN d=2 without it is within noise of PPN d=2. So the gap widens when
         the projection goes: the shared network's projection costs PPO2 on hopper, and the real state's weight,
         not the network, is what costs PPN.
-      - **The value loss's form does not explain the gap.** With baselines' squared (clipped) value loss instead
-        of Huber, PPO2 is below its control in mean and PPN d=2 above its, neither significantly, so in this pair
-        PPN d=2 is ahead of PPO2 in mean: the order the paper reports, but within the noise of 5 seeds; the
-        spec lists seeds 5-9 of every run, to test such differences on 10.
+      - **With baselines' value loss the order turns to the paper's.** With the squared (clipped) value loss
+        instead of Huber, at 10 seeds, PPO2 falls below both PPO2 controls in mean (significantly below the
+        baseline's 15-seed PPO2) and PPN d=2 rises above both PPN d=2 controls (significantly above the baseline's
+        15-seed one), so within the pair PPN d=2 is ahead of PPO2, at the edge of significance (the pair table).
+        The paper's PPO2 most likely kept this loss, so on hopper the paper's order is what this setting gives:
+        the Huber value loss suits PPO2 on this task and the squared one suits PPN.
   clipping:
     title: "Grounded vs ungrounded clipping, PPN d=2"
     question: |

@@ -1,5 +1,7 @@
 """The transition-ablation action selection: repeat repeats, trajectory calls the core module d times."""
 
+import concurrent.futures
+
 import jax
 import jax.numpy as jnp
 import numpy as np
@@ -102,3 +104,27 @@ def test_run_seeds_compiles_once_for_many_runs_of_one_task():
     expected = run_episodes(env, net, jax.tree.map(lambda x: x[1], other), None, jnp.full(2, -0.5),
                             jax.random.PRNGKey(8), **options)  # seed 8: the second of 7, 8, 9
     np.testing.assert_allclose(second.returns[1], expected.returns, rtol=1e-5)
+
+
+@pytest.mark.parametrize("runs", [1, 2])
+def test_the_final_evaluation_compiles_while_training_under_the_arguments_it_is_called_with(tmp_path, monkeypatch,
+                                                                                           runs):
+    # The program begun beside training is for stand-ins of the final state; the evaluation finds it only where
+    # the stand-ins' arguments match the real ones exactly (shapes, dtypes, placement), alone and for runs sharing
+    # a program (whose final state is copied to the host once). An unusual episode length keeps the key new.
+    from ppn_jax import Config
+    from ppn_jax.runner import train_runs
+
+    begun = []
+    real_begin = evaluate.compile_seeds_beside
+    monkeypatch.setattr(evaluate, "compile_seeds_beside", lambda *a, **k: begun.append(1) or real_begin(*a, **k))
+    base = Config(task="toy_balance", num_envs=8, num_minibatches=2, unroll_length=16, total_steps=8 * 16 * 3,
+                  iterations_per_chunk=1, seeds=2, episode_length=37 + runs, eval_episodes=2, progress=False,
+                  run_dir=str(tmp_path))
+    configs = [base.replace(seed=10 * k, run_name=f"run{k}") for k in range(runs)]
+    before = len(evaluate._PROGRAMS)
+    summaries = train_runs(configs)
+    assert len(begun) == runs  # one begun per run; the second run's finds the first one's pending
+    assert len(evaluate._PROGRAMS) == before + 1  # and the evaluations ran it rather than compiling their own
+    assert all(not isinstance(p, concurrent.futures.Future) for p in evaluate._PROGRAMS.values())
+    assert all(s["eval_s"] >= 0 and len(s["eval_return_by_seed"]) == 2 for s in summaries)

@@ -279,3 +279,22 @@ def test_the_committed_report_is_what_the_report_command_writes(tmp_path):
     path = report.write_report(results, os.path.join(root, "results"), str(tmp_path / "results.md"))
     with open(path) as new, open(os.path.join(root, "docs", "results.md")) as committed:
         assert new.read() == committed.read()
+
+
+def test_named_pairs_of_variants_are_tested_against_each_other():
+    def run(algo, depth, finals, options=None):
+        return {"task": "hopper", "algo": algo, "depth": depth, "clipping": None if algo == "ppo2" else "grounded",
+                "network": "ppn", "seeds": len(finals), "options": options,
+                "final_return_by_seed": {str(k): v for k, v in enumerate(finals)}}
+
+    squared = {"regression_loss": "squared"}
+    squared_ppo2, squared_ppn = [900.0, 1300.0, 700.0], [2000.0, 1500.0, 2400.0]
+    results = [run("ppo2", None, [1000.0, 1200.0]), run("ppo2", None, squared_ppo2, squared),
+               run("ppn", 2, squared_ppn, squared)]
+    pair = ["PPO2 (squared loss)", "PPN d=2 (squared loss)"]
+    table = "\n".join(analysis.pair_table(results, [pair]))
+    p = stats.ttest_ind(squared_ppo2, squared_ppn, equal_var=False).pvalue
+    assert (f"| hopper | PPO2 (squared loss) | 966.7 +- 249.4 [3] | PPN d=2 (squared loss) | 1966.7 +- 368.2 [3] | "
+            f"{p:.3f} |") in table
+    with pytest.raises(ValueError, match="PPN d=3"):  # a misspelt label is an error, not a missing row
+        analysis.pair_table(results, [["PPO2", "PPN d=3"]])
