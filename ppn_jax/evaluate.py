@@ -170,6 +170,7 @@ class _SeedsCall(NamedTuple):
 
 
 def _seeds_call(env, net: Network, args: tuple, names: str | None, episode_options: dict) -> _SeedsCall:
+    """run_seeds' arguments as its program takes them, the program's key among `_PROGRAMS` and its lowering."""
     # mpc plans one step at any depth, and an unnamed mode is mpc: one program (and one kept trace) for all of them
     if episode_options.setdefault("mode", "mpc") == "mpc":
         episode_options["depth"] = 1
