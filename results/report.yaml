@@ -68,8 +68,8 @@ experiments:
       The losses follow the paper (they match an independent NumPy version of its objective, and PPO2 through the
       trainer matches an independently written PPO2 update), so the cause lies in what the objective does on this
       task. Each ablation changes one thing; PPO2 and PPN d=2 train in the same program as controls, 50 agents
-      side by side, 5 seeds each; the controls, the real state at full weight and the squared-loss pair also
-      have seeds 5-9 (10 seeds), from programs of their own:
+      side by side, 5 seeds each; the controls, the real state at full weight, the squared-loss pair and the
+      projection-off pair also have seeds 5-9 (10 seeds), from programs of their own:
 
       | variant | what it tests |
       | --- | --- |
@@ -103,10 +103,11 @@ experiments:
         python -m ppn_jax.sweep configs/sweeps/hopper_gap.yaml --only hopper_ppo2_seed5 hopper_ppn_d2_seed5
         hopper_ppn_d2_realfull_seed5
       - python -m ppn_jax.sweep configs/sweeps/hopper_gap.yaml --only hopper_ppo2_squared_seed5 hopper_ppn_d2_squared_seed5
+      - python -m ppn_jax.sweep configs/sweeps/hopper_gap.yaml --only hopper_ppo2_noproj_seed5 hopper_ppn_d2_noproj_seed5
     machines: >-
       H200, the 50 agents of the first command in one program; the projection-off pair and the squared-loss pair:
       CPU with mujoco and mujoco-mjx 4.1.0, 10 agents in one program each; seeds 5-9: CPU (2 cores) with mujoco
-      and mujoco-mjx 4.1.0, 15 agents in one program, and the squared-loss pair's, 10 (each result's summary
+      and mujoco-mjx 4.1.0, 15 agents in one program, and each pair's, 10 (each result's summary
       holds its program's compile and training time, for the last command that trained it).
     controls_from: baseline
     pairs:
@@ -128,11 +129,11 @@ experiments:
         d=2 in mean, alpha_r of 100 behind it, none significantly. The reward head alone added to PPO2's terms
         lands below PPN d=2 in mean and significantly below the 15-seed PPO2: the auxiliary reward loss on the
         shared encoder does not help this task by itself.
-      - **The unit-length projection holds PPO2 back, not PPN.** Without it PPO2 is ahead of its 10-seed control
-        in mean (not significantly), close to the baselines-network PPO2 of the baseline comparison, and ahead of
-        both PPN d=2 controls significantly; PPN d=2 without it is within noise of PPN d=2. So the gap widens when
-        the projection goes: the shared network's projection costs PPO2 on hopper, and the real state's weight,
-        not the network, is what costs PPN.
+      - **The unit-length projection holds PPO2 back, not PPN.** At 10 seeds, without it PPO2 is ahead of both
+        PPO2 controls in mean (not significantly), close to the baselines-network PPO2 of the baseline comparison,
+        and ahead of both PPN d=2 controls and of PPN d=2 without it significantly; PPN d=2 without it is level
+        with PPN d=2. So the gap widens when the projection goes: the shared network's projection costs PPO2 on
+        hopper, and the real state's weight, not the network, is what costs PPN.
       - **With baselines' value loss the order turns to the paper's.** With the squared (clipped) value loss
         instead of Huber, at 10 seeds, PPO2 falls below both PPO2 controls in mean (significantly below the
         baseline's 15-seed PPO2) and PPN d=2 rises above both PPN d=2 controls (significantly above the baseline's
