@@ -68,8 +68,8 @@ experiments:
       The losses follow the paper (they match an independent NumPy version of its objective, and PPO2 through the
       trainer matches an independently written PPO2 update), so the cause lies in what the objective does on this
       task. Each ablation changes one thing; PPO2 and PPN d=2 train in the same program as controls, 50 agents
-      side by side, 5 seeds each; the controls, the real state at full weight, the squared-loss pair and the
-      projection-off pair also have seeds 5-9 (10 seeds), from programs of their own:
+      side by side, 5 seeds each; the controls, the real state at full weight, the two value-weight runs, the
+      squared-loss pair and the projection-off pair also have seeds 5-9 (10 seeds), from programs of their own:
 
       | variant | what it tests |
       | --- | --- |
@@ -104,6 +104,9 @@ experiments:
         hopper_ppn_d2_realfull_seed5
       - python -m ppn_jax.sweep configs/sweeps/hopper_gap.yaml --only hopper_ppo2_squared_seed5 hopper_ppn_d2_squared_seed5
       - python -m ppn_jax.sweep configs/sweeps/hopper_gap.yaml --only hopper_ppo2_noproj_seed5 hopper_ppn_d2_noproj_seed5
+      - >-
+        python -m ppn_jax.sweep configs/sweeps/hopper_gap.yaml --only hopper_ppn_dpi1_dv0_dr1_seed5
+        hopper_ppn_d1_av1_seed5
     machines: >-
       H200, the 50 agents of the first command in one program; the projection-off pair and the squared-loss pair:
       CPU with mujoco and mujoco-mjx 4.1.0, 10 agents in one program each; seeds 5-9: CPU (2 cores) with mujoco
@@ -120,15 +123,16 @@ experiments:
         Its seeds 5-9 spread wider than seeds 0-4, so at 10 seeds it is no longer the steadiest run; PPN d=2's
         own mean rose with its seeds 5-9 as well. `configs/sweeps/baseline_real_state_full.yaml` runs the variant
         on all eight tasks at 15 seeds beside the baseline.
-      - **It is not one head's weight alone.** Raising only the value term to PPO2's weight does not help, and
-        dropping the depth-1 policy term hurts: behind both controls, significantly behind the 10-seed PPO2.
-        Keeping the deeper terms and adding the real state's at full weight is what helps.
+      - **It is not one head's weight alone.** Raising only the real state's value term to PPO2's weight (PPN
+        d=1, alpha_v=1) does not help: at 10 seeds it is level with PPN d=2. Dropping the depth-1 policy term
+        hurts: behind both controls, significantly behind the 10-seed PPO2. Keeping the deeper terms and adding
+        the real state's at full weight, for every head, is what helps.
       - **The model's gradients help the encoder.** Stopping them makes PPN significantly worse than every
         control, PPO2 and PPN d=2 alike: the depth rollout is not what costs PPN on hopper.
       - **The reward head's signal is not the cause.** alpha_r of 10 and the standardised target are ahead of PPN
-        d=2 in mean, alpha_r of 100 behind it, none significantly. The reward head alone added to PPO2's terms
-        lands below PPN d=2 in mean and significantly below the 15-seed PPO2: the auxiliary reward loss on the
-        shared encoder does not help this task by itself.
+        d=2 in mean, alpha_r of 100 behind it, none significantly. The reward head alone added to PPO2's terms,
+        with no depth rollout (PPN d_pi=1 d_v=0 d_r=1), is level with PPO2 at 10 seeds: the auxiliary reward
+        loss on the shared encoder neither costs PPO2 nor helps it on this task.
       - **The unit-length projection holds PPO2 back, not PPN.** At 10 seeds, without it PPO2 is ahead of both
         PPO2 controls in mean (not significantly), close to the baselines-network PPO2 of the baseline comparison,
         and ahead of both PPN d=2 controls and of PPN d=2 without it significantly; PPN d=2 without it is level
