@@ -151,12 +151,10 @@ def scaling(result: dict) -> tuple[str, list[str]]:
 
 
 def draw_scaling(result: dict, path: str) -> None:
-    import matplotlib
+    from matplotlib.figure import Figure
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    fig, axes = plt.subplots(1, 2, figsize=(10, 4), sharey=True)
+    fig = Figure(figsize=(10, 4))
+    axes = fig.subplots(1, 2, sharey=True)
     for ax, (axis, label) in zip(axes, (("envs", "envs (one seed)"),
                                         ("seeds", f"seeds vmapped ({result['per_seed_envs']} envs each)")),
                                  strict=True):
@@ -172,7 +170,6 @@ def draw_scaling(result: dict, path: str) -> None:
     fig.suptitle(f"{result['device_kind']}: {result['task']}")
     fig.tight_layout()
     fig.savefig(path, dpi=120)
-    plt.close(fig)
 
 
 def load_results(results_dir: str) -> list[tuple[str, dict]]:

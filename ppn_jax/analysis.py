@@ -232,13 +232,9 @@ def mean_curve(result: dict[str, Any], points: int = 100) -> tuple[np.ndarray, n
 def plot_run(rows: list[dict[str, Any]], summary: dict[str, Any], path: str) -> None:
     """A run's learning_curve.png: the training return's mean and one-std band over seeds against env steps, and the
     final deterministic evaluation (mean and std over seeds) where the run made one."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
     result = {"curves": runlog.learning_curves(rows), "steps": summary["env_steps"]}
-    fig, ax = plt.subplots(figsize=(6, 4))
+    fig = _figure(figsize=(6, 4))
+    ax = fig.subplots()
     if any(c["env_steps"] for c in result["curves"].values()):
         grid, mean, std = mean_curve(result)
         ax.plot(grid, mean, label=f"training return ({summary['seeds']} seeds)")
@@ -252,22 +248,27 @@ def plot_run(rows: list[dict[str, Any]], summary: dict[str, Any], path: str) -> 
     ax.legend(fontsize=8)
     fig.tight_layout()
     fig.savefig(path, dpi=100)
-    plt.close(fig)
+
+
+def _figure(**options: Any) -> Any:
+    """A matplotlib Figure outside pyplot: drawing and saving it neither switches the caller's backend (a
+    notebook's inline plots) nor leaves a figure open in pyplot's state."""
+    from matplotlib.figure import Figure
+
+    return Figure(**options)
 
 
 def plot_experiment(results: list[dict[str, Any]], path: str) -> None:
     import matplotlib
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
     tasks = sorted({r["task"] for r in results})
     cols = min(4, len(tasks))
     rows = -(-len(tasks) // cols)
-    palette = plt.rcParams["axes.prop_cycle"].by_key()["color"]  # one colour per variant across all panels
+    palette = matplotlib.rcParams["axes.prop_cycle"].by_key()["color"]  # one colour per variant across all panels
     labels = sorted({variant(r) for r in results}, key=variant_order)
     colour = {v: palette[i % len(palette)] for i, v in enumerate(labels)}
-    fig, axes = plt.subplots(rows, cols, figsize=(4 * cols, 3 * rows), squeeze=False)
+    fig = _figure(figsize=(4 * cols, 3 * rows))
+    axes = fig.subplots(rows, cols, squeeze=False)
     for ax, task in zip(axes.flat, tasks, strict=False):
         for r in sorted((r for r in results if r["task"] == task and r["curves"]), key=by_variant):
             grid, mean, std = mean_curve(r)
@@ -281,4 +282,3 @@ def plot_experiment(results: list[dict[str, Any]], path: str) -> None:
         ax.axis("off")
     fig.tight_layout()
     fig.savefig(path, dpi=100)
-    plt.close(fig)

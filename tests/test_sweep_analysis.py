@@ -5,6 +5,8 @@ import dataclasses
 import json
 import os
 import shutil
+import subprocess
+import sys
 
 import numpy as np
 import pytest
@@ -298,3 +300,25 @@ def test_named_pairs_of_variants_are_tested_against_each_other():
             f"{p:.3f} |") in table
     with pytest.raises(ValueError, match="PPN d=3"):  # a misspelt label is an error, not a missing row
         analysis.pair_table(results, [["PPO2", "PPN d=3"]])
+
+
+def test_plots_leave_the_callers_matplotlib_backend_and_figures_alone(tmp_path):
+    # A notebook's inline plots stop showing if the library switches the backend (a run writes its curve first).
+    script = f"""
+import matplotlib
+matplotlib.use("svg")
+import matplotlib.pyplot as plt
+from ppn_jax import analysis
+plt.figure()
+rows = [{{"seed": s, "env_steps": t, "episode_return": float(t + s)}} for s in (0, 1) for t in (100, 200)]
+summary = {{"env_steps": 200, "seeds": 2, "task": "toy_balance", "algo": "ppn", "eval_mean_return": 1.0,
+            "eval_std_return": 0.5}}
+analysis.plot_run(rows, summary, {str(tmp_path / "curve.png")!r})
+result = {{"task": "toy_balance", "algo": "ppn", "depth": 2, "clipping": "grounded", "network": "ppn", "seeds": 2,
+          "steps": 200, "curves": analysis.runlog.learning_curves(rows)}}
+analysis.plot_experiment([result], {str(tmp_path / "experiment.png")!r})
+print(matplotlib.get_backend(), plt.get_fignums())
+"""
+    done = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, check=True)
+    assert done.stdout.split("\n")[-2] == "svg [1]"
+    assert (tmp_path / "curve.png").stat().st_size > 0 and (tmp_path / "experiment.png").stat().st_size > 0
