@@ -20,7 +20,6 @@ from __future__ import annotations
 
 import argparse
 import concurrent.futures
-import contextlib
 import functools
 import json
 import os
@@ -36,7 +35,7 @@ sys.path.insert(0, ROOT)
 
 from throughput import card_name, compile_variant, raw_simulator, steady_seconds  # noqa: E402
 
-from ppn_jax import gym_tasks, tasks  # noqa: E402
+from ppn_jax import gym_tasks, runlog, tasks  # noqa: E402
 
 # brax's MJX port of each task (swimmer: brax's model, stepped on MJX by ppn_jax)
 BRAX_PORT = {"Hopper-v4": "hopper", "Walker2d-v4": "walker2d", "HalfCheetah-v4": "halfcheetah", "Ant-v4": "ant",
@@ -44,17 +43,6 @@ BRAX_PORT = {"Hopper-v4": "hopper", "Walker2d-v4": "walker2d", "HalfCheetah-v4":
              "InvertedDoublePendulum-v4": "inverted_double_pendulum"}
 FAITHFUL = "faithful"  # the row of a task's own options
 PART = 1e-2  # free-running trajectories part where the observation error exceeds this share of its scale
-
-
-def versions() -> dict:
-    """The installed versions of the packages behind the figures."""
-    from importlib import metadata
-
-    found = {}
-    for name in ("jax", "mujoco", "mujoco-mjx", "brax", "gymnasium"):
-        with contextlib.suppress(metadata.PackageNotFoundError):
-            found[name] = metadata.version(name)
-    return found
 
 
 def task_env(name: str, variant: str):
@@ -75,7 +63,8 @@ def measure_speed(names, variants, args, path: str) -> dict:
     with concurrent.futures.ThreadPoolExecutor(len(builds)) as pool:
         compiled = dict(zip(builds, pool.map(compile_variant, builds.values()), strict=True))
     result = {"kind": "gym_speed", "card": card_name(), "device_kind": jax.devices()[0].device_kind,
-              "jax_version": jax.__version__, "versions": versions(), "num_envs": args.num_envs, "steps": args.steps,
+              "jax_version": jax.__version__, "versions": runlog.package_versions(), "num_envs": args.num_envs,
+              "steps": args.steps,
               "compile_wall_s": time.time() - start, "sps": {}, "compile_s": {}}
     for key, (fn, arg, compile_s) in compiled.items():
         result["sps"][key] = args.num_envs * args.steps / steady_seconds(fn, arg, args.calls)
@@ -153,7 +142,7 @@ def main() -> int:
         result = measure_speed(args.tasks, args.variants, args, path)
     else:
         result = {"kind": "gym_agreement", "device_kind": jax.devices()[0].device_kind,
-                  "jax_version": jax.__version__, "versions": versions(), "part": PART, "agreement": {}}
+                  "jax_version": jax.__version__, "versions": runlog.package_versions(), "part": PART, "agreement": {}}
         for name in args.tasks:
             for variant in args.variants:
                 row = agreement(name, variant, args.steps, args.free_steps)

@@ -2,7 +2,9 @@
 
 from __future__ import annotations
 
+import contextlib
 import hashlib
+import importlib.metadata
 import json
 import math
 import os
@@ -25,6 +27,20 @@ def run_path(config: Config) -> str:
     """The directory a run that starts from scratch trains into: run_dir/run_name (default: task_algo_time)."""
     name = config.run_name or f"{tasks.slug(config.task)}_{config.algo}_{time.strftime('%Y%m%d-%H%M%S')}"
     return os.path.join(config.run_dir, name)
+
+
+# The packages behind a run's numbers, as their distributions are named (missing ones are left out).
+VERSIONED_PACKAGES = ("ppn_jax", "jax", "jaxlib", "mujoco", "mujoco-mjx", "brax", "flax", "optax", "orbax-checkpoint",
+                      "gymnasium", "playground")
+
+
+def package_versions(names: tuple[str, ...] = VERSIONED_PACKAGES) -> dict[str, str]:
+    """{distribution: installed version} of those of `names` that are installed."""
+    found = {}
+    for name in names:
+        with contextlib.suppress(importlib.metadata.PackageNotFoundError):
+            found[name] = importlib.metadata.version(name)
+    return found
 
 
 def strict(value: Any) -> Any:

@@ -537,6 +537,8 @@ def _summary(config: Config, run_dir: str, rows: list[dict], timing: _StartTimin
         "train_s": round(train_s, 2),
         "sps": round(steps / max(train_s, 1e-9), 1),
         "device": str(jax.devices()[0]),
+        "device_kind": jax.devices()[0].device_kind,
+        "versions": runlog.package_versions(),
     }
 
 

@@ -63,6 +63,7 @@ def test_train_command_writes_the_run_directory(pendulum_run):
     assert any(name.startswith("events") for name in os.listdir(run / "tensorboard"))
     assert {"loss/mean", "loss/std", "loss/min", "loss/max"} <= scalar_tags(run / "tensorboard")  # all seeds
     assert (run / "learning_curve.png").exists() and "eval_mean_return" in summary
+    assert summary["device_kind"] == "cpu" and {"ppn_jax", "jax", "mujoco-mjx", "brax"} <= set(summary["versions"])
 
 
 def test_evaluate_with_render_writes_html_and_mp4(pendulum_run):
