@@ -11,8 +11,9 @@ intro: |
 
   Machines: "H100" is an NVIDIA H100 80GB HBM3 and "H200" an NVIDIA H200, both with jax 0.11.2, mujoco 4.0.1,
   mujoco-mjx 3.17.0, brax 0.14.2, flax 0.12.10, optax 0.2.8; "CPU" is a 2-core x86-64 CPU with jax 0.10.2, mujoco
-  4.0.1 and mujoco-mjx 3.17.0 (mujoco and mujoco-mjx 4.1.0 or 4.2.0 where said). A run that trained on two machines resumed
-  from its checkpoint, env states included.
+  4.0.1 and mujoco-mjx 3.17.0 (mujoco and mujoco-mjx 4.1.0 or 4.2.0 where said). A run that trained on two
+  machines resumed from its checkpoint, env states included. Newer results keep the installed versions in their
+  summary (`versions`).
 paper: |
   The paper's PPN (grounded clipping, Gym -v2 tasks) beside our baseline comparison, 15 seeds (5 on
   inverted_double_pendulum):
