@@ -54,7 +54,7 @@ experiments:
     machines: >-
       ant, hopper, humanoid, walker2d, swimmer: H100; halfcheetah: H200; inverted_pendulum,
       inverted_double_pendulum and every baselines-network row: CPU. A task's three runs trained in one program.
-      The real-state-full rows: CPU with mujoco and mujoco-mjx 4.1.0, one program per task.
+      The real-state-full rows: CPU with mujoco and mujoco-mjx 4.1.0 (swimmer's: 4.2.0), one program per task.
     findings: |
       The baselines network is the strongest PPO2 on hopper and inverted_double_pendulum and level with PPN d=1
       on swimmer, so on hopper the shared unit-length encoder costs PPO2 too. On inverted_double_pendulum a seed
@@ -62,7 +62,8 @@ experiments:
       normal-fit CDFs are the paper's analysis; on ant PPN d=2's distribution lies right of PPO2's. With the real
       state's terms at full weight, PPN d=2 ends every inverted_pendulum seed at the cap, as the other runs do, and
       on inverted_double_pendulum it is ahead of PPO2 and of PPN d=2 in mean with a smaller spread, neither
-      significantly with 5 seeds.
+      significantly with 5 seeds; on swimmer it is ahead of PPO2 significantly and of PPN d=2 in mean, level
+      with PPN d=1.
   hopper_gap:
     title: "Hopper: why PPN trails PPO2"
     question: |
