@@ -95,8 +95,9 @@ class Config:
     episode_length: int = _field(1000, "static", "Time limit of an episode in env steps (a cut there is a truncation).")
     reset_states: str = _field(
         "every_step", "static", "Where an env whose episode ended restarts: 'every_step' (a fresh random state made "
-        "at that step: exact, and costs one vectorised reset per step) or 'per_segment' (one fresh state per env "
-        "made when the segment starts; an env ending twice in one segment restarts from the same state).",
+        "at that step: exact, and costs one vectorised reset per step, dear where a reset simulates, as Playground's "
+        "CheetahRun does) or 'per_segment' (one fresh state per env made when the segment starts; an env ending "
+        "twice in one segment restarts from the same state).",
         choices=RESET_STATES
     )
 
