@@ -118,7 +118,13 @@ levers: |
      on an H200 (jax 0.11.2, mujoco 4.0.1, mujoco-mjx 3.17.0) the first start compiled in 37.4 s (49.5 s wall),
      the second, from the kept trace and compiled program, in 5.3 s (15.2 s wall). The pair shows what a cached
      start still costs with the lever in place; the lever against its absence was not timed on a GPU. Where a
-     first start's time goes, as the log's "compiled in" line splits it (task, init program, the training
+     cached start's time goes on a GPU, as the log's "compiled in" line splits it: sweeps resumed on an H200
+     (same versions) from their checkpoints, their programs kept by an earlier start on the same machine,
+     `python -m ppn_jax.sweep configs/sweeps/more_tasks.yaml --only pusher_ppo2 pusher_ppn_d2` (10 agents) and
+     `python -m ppn_jax.sweep configs/sweeps/baseline_real_state_full.yaml --only hopper_ppn_d2_realfull` (15
+     agents), compiled in 21.6 s (task 6.9, init 7.6, trace read 0.3, XLA 6.8) and 13.4 s (task 7.1, init 1.0,
+     trace read 0.3, XLA 4.9): building brax's task and XLA's part hold such a start above a few seconds, not
+     the trace. Where a first start's time goes, as the log's "compiled in" line splits it (task, init program, the training
      program's trace, XLA's compile),
      on a 2-core CPU (jax 0.10.2, mujoco-mjx 4.1.0) for `python train.py --task ant --seeds 15 --total_steps 2048
      --iterations_per_chunk 1 --eval_episodes 0` twice with one cache folder: 50.1 s (task 1.2, init 16.7, trace
