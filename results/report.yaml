@@ -267,17 +267,20 @@ experiments:
   more_tasks:
     title: "Beyond the paper's tasks: PPO2 and PPN d=2"
     question: |
-      The paper's comparison on tasks it did not run: brax's reacher and pusher and two of MuJoCo Playground's
-      DM Control Suite tasks (CartpoleSwingup, CheetahRun), 5 seeds, 1M steps, the paper's hyperparameters. A
-      task without a row has no results yet.
+      The paper's comparison on tasks it did not run: brax's reacher and pusher and MuJoCo Playground's DM
+      Control Suite tasks CartpoleSwingup, PointMass and CheetahRun (the last with fresh states once per segment,
+      since its reset simulates 200 steps), 5 seeds, 1M steps, the paper's hyperparameters. A task without a row
+      has no results yet.
     commands:
       - python -m ppn_jax.sweep configs/sweeps/more_tasks.yaml --only reacher_ppo2 reacher_ppn_d2
       - >-
         python -m ppn_jax.sweep configs/sweeps/more_tasks.yaml --only playground-CartpoleSwingup_ppo2
         playground-CartpoleSwingup_ppn_d2
+      - python -m ppn_jax.sweep configs/sweeps/more_tasks.yaml --only playground-PointMass_ppo2 playground-PointMass_ppn_d2
     machines: >-
-      reacher and CartpoleSwingup: CPU with mujoco and mujoco-mjx 4.1.0, playground 0.2.0; a task's two runs in
-      one program.
+      reacher and CartpoleSwingup: CPU with mujoco and mujoco-mjx 4.1.0, playground 0.2.0; PointMass: CPU (2 cores,
+      shared with another run) with mujoco and mujoco-mjx 4.2.0, playground 0.2.0; a task's two runs in one
+      program.
     findings: |
       - On reacher both learn: the training return rises over the whole run (the figure), and the deterministic
         evaluation, without the exploration noise, scores far above it. PPO2 is ahead of PPN d=2 significantly
@@ -288,6 +291,10 @@ experiments:
         of the run; one PPN d=2 seed falls to about 0 early on and stays there. The two are
         level in training return and in the evaluation. MuJoCo Playground's own PPO settings for this task train
         for tens of millions of steps.
+      - On PointMass the seeds split: the reward is near zero except close to the target, so a seed whose
+        policy finds the target climbs to near the task's maximum of 1000 per episode, and one that does not
+        stays near 0 for the whole run, hence the spreads as wide as the means. More of PPO2's seeds than of PPN
+        d=2's find it, so PPO2 is ahead in mean; with 5 seeds of such a split the two are level within noise.
   smoke:
     title: "Smoke sweep on the toy task"
     question: |
