@@ -124,8 +124,8 @@ levers: |
      `python -m ppn_jax.sweep configs/sweeps/baseline_real_state_full.yaml --only hopper_ppn_d2_realfull` (15
      agents), compiled in 21.6 s (task 6.9, init 7.6, trace read 0.3, XLA 6.8) and 13.4 s (task 7.1, init 1.0,
      trace read 0.3, XLA 4.9): building brax's task and XLA's part hold such a start above a few seconds, not
-     the trace. Where a first start's time goes, as the log's "compiled in" line splits it (task, init program, the training
-     program's trace, XLA's compile),
+     the trace. Where a first start's time goes, as the log's "compiled in" line splits it (task, init program,
+     the training program's trace, XLA's compile),
      on a 2-core CPU (jax 0.10.2, mujoco-mjx 4.1.0) for `python train.py --task ant --seeds 15 --total_steps 2048
      --iterations_per_chunk 1 --eval_episodes 0` twice with one cache folder: 50.1 s (task 1.2, init 16.7, trace
      5.9, XLA 26.3), then 1.8 s (init 0.6, trace read 0.2, XLA read 1.0). The init program (the MJX reset of

@@ -116,9 +116,10 @@ experiments:
     machines: >-
       H200, the 50 agents of the first command in one program; the projection-off pair and the squared-loss pair:
       CPU with mujoco and mujoco-mjx 4.1.0, 10 agents in one program each; seeds 5-9: CPU (2 cores) with mujoco
-      and mujoco-mjx 4.1.0, 15 agents in one program, and each pair's, 10; alpha_r=10's, the standardised target's and the
-      encoder's without model gradients alone, 5 agents each, with mujoco and mujoco-mjx 4.2.0 (each result's summary holds its program's compile and training time, for the
-      last command that trained it).
+      and mujoco-mjx 4.1.0, 15 agents in one program, and each pair's, 10; alpha_r=10's, the standardised
+      target's and the encoder's without model gradients alone, 5 agents each, with mujoco and mujoco-mjx 4.2.0
+      (each result's summary holds its program's compile and training time, for the last command that trained
+      it).
     controls_from: baseline
     pairs:
       - [PPO2 (squared loss), PPN d=2 (squared loss)]
@@ -137,8 +138,8 @@ experiments:
       - **The model's gradients help the encoder.** Stopping them makes PPN significantly worse than every
         control at 10 seeds, PPO2 and PPN d=2 alike: the depth rollout is not what costs PPN on hopper.
       - **The reward head's signal is not the cause.** alpha_r of 10 and the standardised target (both at 10 seeds)
-        are ahead of PPN d=2 in mean, alpha_r of 100 behind it, none significantly. The reward head alone added to PPO2's terms,
-        with no depth rollout (PPN d_pi=1 d_v=0 d_r=1), is level with PPO2 at 10 seeds: the auxiliary reward
+        are ahead of PPN d=2 in mean, alpha_r of 100 behind it, none significantly. The reward head alone added
+        to PPO2's terms, with no depth rollout (PPN d_pi=1 d_v=0 d_r=1), is level with PPO2 at 10 seeds: the auxiliary reward
         loss on the shared encoder neither costs PPO2 nor helps it on this task.
       - **The unit-length projection holds PPO2 back, not PPN.** At 10 seeds, without it PPO2 is ahead of both
         PPO2 controls in mean (not significantly), close to the baselines-network PPO2 of the baseline comparison,
@@ -277,7 +278,9 @@ experiments:
       - >-
         python -m ppn_jax.sweep configs/sweeps/more_tasks.yaml --only playground-CartpoleSwingup_ppo2
         playground-CartpoleSwingup_ppn_d2
-      - python -m ppn_jax.sweep configs/sweeps/more_tasks.yaml --only playground-PointMass_ppo2 playground-PointMass_ppn_d2
+      - >-
+        python -m ppn_jax.sweep configs/sweeps/more_tasks.yaml --only playground-PointMass_ppo2
+        playground-PointMass_ppn_d2
     machines: >-
       reacher and CartpoleSwingup: CPU with mujoco and mujoco-mjx 4.1.0, playground 0.2.0; PointMass: CPU (2 cores,
       shared with another run) with mujoco and mujoco-mjx 4.2.0, playground 0.2.0; a task's two runs in one
