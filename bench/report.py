@@ -1,9 +1,10 @@
-"""docs/benchmarks.md from bench/results/*.json (written by bench/throughput.py and bench/gym_tasks.py) and the
-words of bench/report.yaml.
+"""docs/benchmarks.md from bench/results/*.json (written by bench/throughput.py, bench/gym_tasks.py,
+bench/scaling.py and bench/paper_run.py) and the words of bench/report.yaml.
 
 Every figure is read from a result file or computed from one: env steps per second, their ratios against the raw
 simulator, our PPO2 and brax's PPO of the same run, and where a step's time goes (microseconds per env step of each
-variant, and the differences that isolate the updates, the rollout and each depth of PPN).
+variant, and the differences that isolate the updates, the rollout and each depth of PPN), and the goals table's
+figures, each computed from the result file its row names.
 Usage: python bench/report.py [--results bench/results] [--out docs/benchmarks.md]
 """
 
@@ -63,23 +64,35 @@ def table(result: dict) -> list[str]:
 
 def time_split(result: dict) -> list[str]:
     """Where PPO2's and PPN's time per env step goes, from the variants' differences."""
-    raw, ppo2, one_epoch = (result.get(k) for k in ("raw_env_sps", "ppo2_sps", "ppo2_1_epoch_sps"))
-    if not (raw and ppo2 and one_epoch):
+    us = split_us(result)
+    if not us:
         return []
     epochs = result["epochs"]
-    us = {name: 1e6 / sps for name, sps in (("raw", raw), ("ppo2", ppo2), ("one", one_epoch))}
-    updates = (us["ppo2"] - us["one"]) * epochs / (epochs - 1)
-    rollout = us["one"] - us["raw"] - updates / epochs
-    out = [f"- the simulator: {us['raw']:.3f} us per env step, of PPO2's {us['ppo2']:.3f};",
-           f"- {epochs} epochs of updates: {updates:.3f} us per sample ((ppo2 - ppo2, 1 epoch) x {epochs}/"
+    out = [f"- the simulator: {us['simulator']:.3f} us per env step, of PPO2's {us['ppo2']:.3f};",
+           f"- {epochs} epochs of updates: {us['updates']:.3f} us per sample ((ppo2 - ppo2, 1 epoch) x {epochs}/"
            f"{epochs - 1});",
            f"- the rollout's own work over the bare simulator (policy, normalisation, stores, auto-reset, GAE, "
-           f"windows): {rollout:.3f} us;"]
+           f"windows): {us['rollout']:.3f} us;"]
     ppn = result.get("ppn_unrolled_sps") or result.get("ppn_sps") or {}
     extra = [f"d={d}: +{1e6 / sps - us['ppo2']:.3f}" for d, sps in sorted(ppn.items(), key=lambda kv: int(kv[0]))]
     if extra:
         out.append(f"- PPN over PPO2, per sample: {', '.join(extra)} us.")
     return out + [""]
+
+
+def split_us(result: dict) -> dict:
+    """Microseconds per env step of the simulator, the rollout's own work and the updates, from the variants'
+    differences (empty where the run lacks the raw simulator, PPO2 or PPO2 with one epoch)."""
+    raw, ppo2, one_epoch = (result.get(k) for k in ("raw_env_sps", "ppo2_sps", "ppo2_1_epoch_sps"))
+    if not (raw and ppo2 and one_epoch):
+        return {}
+    epochs = result["epochs"]
+    us = {name: 1e6 / sps for name, sps in (("raw", raw), ("ppo2", ppo2), ("one", one_epoch))}
+    updates = (us["ppo2"] - us["one"]) * epochs / (epochs - 1)
+    return {"simulator": us["raw"], "ppo2": us["ppo2"], "updates": updates,
+            "rollout": us["one"] - us["raw"] - updates / epochs,
+            # PPO2 / raw if the rollout's own work cost nothing: what the updates alone leave
+            "ceiling_without_rollout": us["raw"] / (us["raw"] + updates)}
 
 
 def heading(result: dict) -> str:
@@ -172,6 +185,53 @@ def draw_scaling(result: dict, path: str) -> None:
     fig.savefig(path, dpi=120)
 
 
+def paper_run(result: dict) -> tuple[str, list[str]]:
+    """(heading, table) of the paper's study run as one command: each start's wall time and where it went."""
+    fresh = result["starts"]["fresh"]
+    title = (f"## {result['device_kind']}: {result['task']}, the paper's study as one command ({result['algo']} "
+             f"d={result['depth']}, {result['seeds']} seeds; {_versions(fresh)}"
+             + (f"; XLA_FLAGS={result['xla_flags']}" if result.get("xla_flags") else "") + ")")
+    parts = ("task", "init", "trace", "xla")
+    out = ["| start | steps per seed | wall s | compiled in s | " + " | ".join(parts) + " | train s | evaluation s | "
+           "env steps/s |", "| --- |" + " ---: |" * (len(parts) + 7)]
+    for name, start in result["starts"].items():
+        split = start.get("compile_parts_s") or {}
+        out.append(f"| {name} | {start['env_steps']:,} | {start['wall_s']:.1f} | {start['compile_s']:.1f} | "
+                   + " | ".join(f"{split[p]:.1f}" if p in split else "" for p in parts)
+                   + f" | {start['train_s']:.1f} | {start.get('eval_s') or 0:.1f} | {_count(start['sps'])} |")
+    return title, [*out, "", "Commands: " + "; ".join(f"`{s['command']}`" for s in result["starts"].values()), ""]
+
+
+def _value(result: dict, path: str) -> float | None:
+    """A figure of a result by its dotted path; `split.NAME` is a figure of `split_us`."""
+    if path.startswith("split."):
+        return split_us(result).get(path.removeprefix("split."))
+    value = result
+    for key in path.split("."):
+        value = value.get(key) if isinstance(value, dict) else None
+    return value
+
+
+def goals(results: dict[str, dict], rows: list[dict]) -> list[str]:
+    """The goals table: each goal's figure now, computed from the result file it names, and whether it is met."""
+    out = ["| what | measured in | now | goal | met |", "| --- | --- | ---: | ---: | --- |"]
+    why = []
+    for row in rows:
+        result = results.get(row["file"])
+        now = None if result is None else _value(result, row["of"])
+        if now is not None and row.get("over"):
+            over = _value(result, row["over"])
+            now = now / over if over else None
+        bound, limit = next(iter(row["goal"].items()))
+        met = "" if now is None else ("yes" if (now >= limit if bound == "at_least" else now <= limit) else "no")
+        shown = "not measured" if now is None else f"{now:.{row.get('digits', 2)}f}{row.get('unit', '')}"
+        sign = ">=" if bound == "at_least" else "<="
+        out.append(f"| {row['what']} | {row['file']} | {shown} | {sign} {limit}{row.get('unit', '')} | {met} |")
+        if row.get("why"):
+            why.append(f"- *{row['what']}*: {' '.join(row['why'].split())}")
+    return [*out, "", *why, ""]
+
+
 def load_results(results_dir: str) -> list[tuple[str, dict]]:
     """(file name, result) of every result file, in name order."""
     loaded = []
@@ -181,14 +241,17 @@ def load_results(results_dir: str) -> list[tuple[str, dict]]:
     return loaded
 
 
-SECTIONS = {"gym_speed": gym_speed, "gym_agreement": gym_agreement, "scaling": scaling}
+SECTIONS = {"gym_speed": gym_speed, "gym_agreement": gym_agreement, "scaling": scaling, "paper_run": paper_run}
 
 
 def render(results_dir: str, words: dict) -> str:
     out = ["# Benchmarks", "", "Written by `python bench/report.py` from `bench/results/*.json`; its words come from "
            "`bench/report.yaml`, its numbers from the results alone.", ""]
     out += [words.get("method", "").strip(), ""]
-    for name, result in load_results(results_dir):
+    loaded = load_results(results_dir)
+    if words.get("goals"):
+        out += [words["goals"]["intro"].strip(), "", *goals(dict(loaded), words["goals"]["rows"])]
+    for name, result in loaded:
         said = (words.get("runs") or {}).get(name, "").strip()
         section = SECTIONS.get(result.get("kind"))  # the throughput runs have no kind
         if section is not None:

@@ -42,6 +42,91 @@ method: |
   ```bash
   python bench/scaling.py --task ant               # on the GPU
   ```
+  `bench/paper_run.py` times the paper's study as a user runs it: one `train.py` command (15 seeds x 1M steps,
+  PPN d=2, the final evaluation on) from a fresh compilation cache, each start its own process, then a short
+  start of the same program from the cache it left; each start's wall time beside its run's own split of the
+  start (task, init, trace, XLA), training and evaluation. `--tag NAME` keeps a run under XLA flags apart.
+
+  ```bash
+  python bench/paper_run.py --task ant             # on the GPU
+  XLA_FLAGS=--xla_gpu_enable_command_buffer=+WHILE,+CONDITIONAL python bench/paper_run.py --task ant --tag cmdbuf
+  ```
+goals:
+  intro: |
+    ## Goals
+
+    The targets this page works toward, for ant, each figure computed from the result file its row names (the
+    H100 throughput run is the one that measured brax's PPO beside ours; "paper-run" files come from
+    `bench/paper_run.py`). Below the table, what holds each goal not met, by the measurement that shows it.
+  rows:
+    - what: "throughput setting: PPO2 / brax PPO"
+      file: h100-ant-throughput.json
+      of: ppo2_sps
+      over: brax_ppo_sps
+      goal: {at_least: 1.5}
+    - what: "throughput setting: PPO2 / raw simulator"
+      file: h200-ant-throughput.json
+      of: ppo2_sps
+      over: raw_env_sps
+      goal: {at_least: 0.8}
+      why: |
+        the updates alone forbid it. Ten epochs of updates cost a time of the simulator's own order per sample
+        (the time split under the H200 throughput table), so even a rollout whose own work cost nothing
+        would leave PPO2 at the next row's ratio, below the goal; the rollout's own work, which per-segment reset
+        states trim (the H100 table's per-segment row), comes on top. The goal needs updates several times
+        cheaper: fewer epochs or larger minibatches, which change the algorithm.
+    - what: "throughput setting: PPO2 / raw simulator, with a rollout that cost nothing"
+      file: h200-ant-throughput.json
+      of: split.ceiling_without_rollout
+      goal: {at_least: 0.8}
+    - what: "throughput setting: PPN d=2 / PPO2"
+      file: h100-ant-throughput.json
+      of: ppn_unrolled_sps.2
+      over: ppo2_sps
+      goal: {at_least: 0.85}
+      why: |
+        PPN's updates, not its rollout: the rollout is PPO2's, and PPN's extra time per sample (the time split's
+        last line) is what its loss adds, the heads evaluated on d + 1 states of each window instead of one and
+        the transition between them, forward and backward, ten epochs over. At d=2 that extra is larger than
+        PPO2's whole update time, so the ratio could reach the goal only with an update step several times
+        cheaper than PPO2's own.
+    - what: "throughput setting: PPN d=10 / PPO2"
+      file: h100-ant-throughput.json
+      of: ppn_unrolled_sps.10
+      over: ppo2_sps
+      goal: {at_least: 0.5}
+      why: |
+        the same cause, eleven states per window: the extra time per sample grows linearly with depth (the
+        time split's last line of the H200 run, d=1 to d=10).
+    - what: "paper setting: 15 seeds x 1M steps, PPN d=2, one command, wall time with compile"
+      file: h200-ant-paper-run.json
+      of: starts.fresh.wall_s
+      unit: " s"
+      digits: 0
+      goal: {at_most: 60}
+      why: |
+        latency: the paper setting runs 490 iterations of 320 sequential minibatch steps, each a chain of small
+        kernels for 15 agents, and the training time in the paper-run table is that chain; the compile and the
+        task's build (the table's split) come on top. The command-buffer lever below measures whether fewer
+        launches shorten it.
+    - what: "compile of one training program, first start"
+      file: h200-ant-paper-run.json
+      of: starts.fresh.compile_s
+      unit: " s"
+      digits: 1
+      goal: {at_most: 25}
+      why: |
+        the split in the paper-run table: XLA's compile of the training program and the task's build dominate;
+        the init program compiles alongside (lever 8).
+    - what: "compile of one training program, cached start"
+      file: h200-ant-paper-run.json
+      of: starts.cached.compile_s
+      unit: " s"
+      digits: 1
+      goal: {at_most: 3}
+      why: |
+        brax's task build, which compiles a few dozen small programs at every start (lever 6), and reading the
+        compiled programs back from the cache: the paper-run table's split shows each.
 runs:
   gym-agreement.json: |
     `python bench/gym_tasks.py --measure agreement` on a CPU: MJX in float32 against MuJoCo in float64. Read each

@@ -90,3 +90,42 @@ def test_the_scaling_section_and_figure_come_from_the_result(tmp_path):
     assert "| 1 | 1,000 | 400 | 100 | 0.40 | 0.10 |" in rows
     report.draw_scaling(result, str(tmp_path / "scaling.png"))
     assert (tmp_path / "scaling.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+def test_paper_run_times_a_fresh_and_a_cached_start_and_writes_its_json(tmp_path):
+    result = subprocess.run(
+        [sys.executable, os.path.join(ROOT, "bench/paper_run.py"), "--task", "toy_balance", "--seeds", "2",
+         "--total_steps", "1024", "--cached_steps", "1024", "--eval_episodes", "1", "--out", str(tmp_path), "--",
+         "--num_envs", "8", "--num_minibatches", "4", "--iterations_per_chunk", "2"],
+        capture_output=True, text=True, timeout=600, cwd=ROOT,
+    )
+    assert result.returncode == 0, result.stderr[-3000:]
+    (path,) = tmp_path.glob("*-toy_balance-paper-run.json")
+    report = json.loads(path.read_text())
+    fresh, cached = report["starts"]["fresh"], report["starts"]["cached"]
+    assert report["kind"] == "paper_run" and report["seeds"] == 2
+    assert fresh["wall_s"] > fresh["compile_s"] > cached["compile_s"]  # the second start reads the first's cache
+    assert set(fresh["compile_parts_s"]) >= {"task", "init", "trace", "xla"}
+    assert "| fresh |" in result.stdout and "| cached |" in result.stdout
+
+
+def test_the_goals_table_computes_each_figure_from_the_file_it_names():
+    sys.path.insert(0, os.path.join(ROOT, "bench"))
+    import report
+
+    throughput = {"raw_env_sps": 2e6, "ppo2_sps": 1e6, "ppo2_1_epoch_sps": 1.25e6, "epochs": 10}
+    run = {"starts": {"fresh": {"wall_s": 100.0}}}
+    rows = [{"what": "ppo2 / raw", "file": "t.json", "of": "ppo2_sps", "over": "raw_env_sps", "goal": {"at_least": 0.8},
+             "why": "the\n  updates"},
+            {"what": "free rollout", "file": "t.json", "of": "split.ceiling_without_rollout",
+             "goal": {"at_least": 0.8}},
+            {"what": "wall", "file": "r.json", "of": "starts.fresh.wall_s", "unit": " s", "digits": 0,
+             "goal": {"at_most": 60}},
+            {"what": "cached", "file": "missing.json", "of": "starts.cached.compile_s", "goal": {"at_most": 3}}]
+    out = report.goals({"t.json": throughput, "r.json": run}, rows)
+    # updates: (1.0 - 0.8) us x 10/9 per sample; simulator 0.5 us: 0.5 / (0.5 + 0.222) = 0.69
+    assert "| ppo2 / raw | t.json | 0.50 | >= 0.8 | no |" in out
+    assert "| free rollout | t.json | 0.69 | >= 0.8 | no |" in out
+    assert "| wall | r.json | 100 s | <= 60 s | no |" in out
+    assert "| cached | missing.json | not measured | <= 3 |  |" in out
+    assert "- *ppo2 / raw*: the updates" in out
