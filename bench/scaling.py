@@ -51,29 +51,37 @@ def main() -> int:
     env = tasks.make_env(args.task)
     points = {("envs", n): (n, 1) for n in args.num_envs}
     points.update({("seeds", s): (PER_SEED_ENVS, s) for s in args.seeds})
-    builds, steps = {}, {}
+    # one program per distinct shape: the seeds axis's 1 x 64 envs is the envs axis's 64, and the raw simulator
+    # steps 16 x 64 envs as it steps 1024
+    programs, steps, uses = {}, {}, {}
     for (axis, x), (num_envs, seeds) in points.items():
-        builds[(axis, x, "raw")] = functools.partial(raw_simulator, env, num_envs * seeds, RAW_STEPS)
-        steps[(axis, x, "raw")] = num_envs * seeds * RAW_STEPS
+        raw_key = ("raw", num_envs * seeds)
+        programs[raw_key] = functools.partial(raw_simulator, env, num_envs * seeds, RAW_STEPS)
+        steps[raw_key] = num_envs * seeds * RAW_STEPS
+        uses[(axis, x, "raw")] = raw_key
         for name, fields in ALGOS.items():
+            key = (name, num_envs, seeds)
             config = Config(task=args.task, num_envs=num_envs, seeds=seeds, unroll_length=args.unroll_length,
                             num_minibatches=args.num_minibatches, num_epochs=args.epochs,
                             iterations_per_chunk=args.iterations, total_steps=1_000_000, progress=False, **fields)
-            builds[(axis, x, name)] = functools.partial(ours, config)
-            steps[(axis, x, name)] = args.iterations * num_envs * args.unroll_length * seeds
+            programs[key] = functools.partial(ours, config)
+            steps[key] = args.iterations * num_envs * args.unroll_length * seeds
+            uses[(axis, x, name)] = key
     start = time.time()
-    with concurrent.futures.ThreadPoolExecutor(len(builds)) as pool:
-        compiled = dict(zip(builds, pool.map(compile_variant, builds.values()), strict=True))
+    with concurrent.futures.ThreadPoolExecutor(len(programs)) as pool:
+        compiled = dict(zip(programs, pool.map(compile_variant, programs.values()), strict=True))
     result = {"kind": "scaling", "card": card_name(), "device_kind": jax.devices()[0].device_kind,
               "jax_version": jax.__version__, "task": args.task, "unroll_length": args.unroll_length,
               "num_minibatches": args.num_minibatches, "epochs": args.epochs, "per_seed_envs": PER_SEED_ENVS,
               "compile_wall_s": time.time() - start, "sps": {"envs": {}, "seeds": {}}}
     os.makedirs(args.out, exist_ok=True)
     path = os.path.join(args.out, f"{result['card']}-{args.task}-scaling.json")
-    for (axis, x, name), (fn, arg, _) in compiled.items():
-        sps = steps[(axis, x, name)] / steady_seconds(fn, arg, args.calls)
-        result["sps"][axis].setdefault(name, {})[str(x)] = sps
-        print(f"{axis}={x} {name}: {sps:.0f} env steps/s", file=sys.stderr, flush=True)
+    for key, (fn, arg, _) in compiled.items():
+        sps = steps[key] / steady_seconds(fn, arg, args.calls)
+        for (axis, x, name), used in uses.items():
+            if used == key:
+                result["sps"][axis].setdefault(name, {})[str(x)] = sps
+                print(f"{axis}={x} {name}: {sps:.0f} env steps/s", file=sys.stderr, flush=True)
         with open(path, "w") as f:
             json.dump(result, f, indent=2)
 
