@@ -71,8 +71,8 @@ experiments:
       trainer matches an independently written PPO2 update), so the cause lies in what the objective does on this
       task. Each ablation changes one thing; PPO2 and PPN d=2 train in the same program as controls, 50 agents
       side by side, 5 seeds each; the controls, the real state at full weight, the two value-weight runs,
-      no model gradients into the encoder, alpha_r=10, the standardised reward target, the squared-loss pair and the
-      projection-off pair also have seeds 5-9 (10 seeds), from programs of their own:
+      no model gradients into the encoder, alpha_r=10, the standardised reward target, PPN d_pi=1 d_v=2 d_r=2, the
+      squared-loss pair and the projection-off pair also have seeds 5-9 (10 seeds), from programs of their own:
 
       | variant | what it tests |
       | --- | --- |
@@ -113,11 +113,12 @@ experiments:
       - python -m ppn_jax.sweep configs/sweeps/hopper_gap.yaml --only hopper_ppn_d2_ar10_seed5
       - python -m ppn_jax.sweep configs/sweeps/hopper_gap.yaml --only hopper_ppn_d2_rstd_seed5
       - python -m ppn_jax.sweep configs/sweeps/hopper_gap.yaml --only hopper_ppn_d2_encstop_seed5
+      - python -m ppn_jax.sweep configs/sweeps/hopper_gap.yaml --only hopper_ppn_dpi1_dv2_dr2_seed5
     machines: >-
       H200, the 50 agents of the first command in one program; the projection-off pair and the squared-loss pair:
       CPU with mujoco and mujoco-mjx 4.1.0, 10 agents in one program each; seeds 5-9: CPU (2 cores) with mujoco
       and mujoco-mjx 4.1.0, 15 agents in one program, and each pair's, 10; alpha_r=10's, the standardised
-      target's and the encoder's without model gradients alone, 5 agents each, with mujoco and mujoco-mjx 4.2.0
+      target's, the encoder's without model gradients and PPN d_pi=1 d_v=2 d_r=2's alone, 5 agents each, with mujoco and mujoco-mjx 4.2.0
       (each result's summary holds its program's compile and training time, for the last command that trained
       it).
     controls_from: baseline
@@ -133,7 +134,8 @@ experiments:
         on all eight tasks at 15 seeds beside the baseline.
       - **It is not one head's weight alone.** Raising only the real state's value term to PPO2's weight (PPN
         d=1, alpha_v=1) does not help: at 10 seeds it is level with PPN d=2. Dropping the depth-1 policy term
-        hurts: behind both controls, significantly behind the 10-seed PPO2. Keeping the deeper terms and adding
+        hurts: at 10 seeds significantly behind both PPO2 controls and behind both PPN d=2 controls in mean, not
+        significantly. Keeping the deeper terms and adding
         the real state's at full weight, for every head, is what helps.
       - **The model's gradients help the encoder.** Stopping them makes PPN significantly worse than every
         control at 10 seeds, PPO2 and PPN d=2 alike: the depth rollout is not what costs PPN on hopper.
