@@ -179,8 +179,9 @@ levers: |
      matters only where the batch nearly fills the card's memory. Measured in the "gathered by index" rows.
   4. *XLA's command buffers* over the loops (`XLA_FLAGS=--xla_gpu_enable_command_buffer=+WHILE,+CONDITIONAL`):
      a flag, so measured with and without in one process pair on one card; `bench/throughput.py --tag NAME`
-     keeps the second run's result apart and records its XLA_FLAGS. Predicted to help the paper setting most,
-     whose 320 small minibatch steps per iteration are launch-bound.
+     and `bench/paper_run.py --tag NAME` keep the second run's result apart and record its XLA_FLAGS. Predicted
+     to help the paper setting most, whose 320 small minibatch steps per iteration are launch-bound: the pair of
+     `bench/paper_run.py` commands above measures it on the paper setting's wall time. Not measured yet.
   5. *Mixed precision* (`network_dtype: bfloat16`): every layer's matmul and activation in bfloat16, parameters,
      gradients, losses and the carried abstract state in float32. Predicted: under 5% in the throughput setting
      and nothing in the paper setting. The networks are 128 wide, so a minibatch step's matmuls are small: what
