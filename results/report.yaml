@@ -71,8 +71,9 @@ experiments:
       trainer matches an independently written PPO2 update), so the cause lies in what the objective does on this
       task. Each ablation changes one thing; PPO2 and PPN d=2 train in the same program as controls, 50 agents
       side by side, 5 seeds each; the controls, the real state at full weight, the two value-weight runs,
-      no model gradients into the encoder, alpha_r=10, the standardised reward target, PPN d_pi=1 d_v=2 d_r=2, the
-      squared-loss pair and the projection-off pair also have seeds 5-9 (10 seeds), from programs of their own:
+      no model gradients into the encoder, alpha_r=10 and 100, the standardised reward target, PPN d_pi=1 d_v=2
+      d_r=2, the squared-loss pair and the projection-off pair also have seeds 5-9 (10 seeds), from programs of
+      their own:
 
       | variant | what it tests |
       | --- | --- |
@@ -114,11 +115,13 @@ experiments:
       - python -m ppn_jax.sweep configs/sweeps/hopper_gap.yaml --only hopper_ppn_d2_rstd_seed5
       - python -m ppn_jax.sweep configs/sweeps/hopper_gap.yaml --only hopper_ppn_d2_encstop_seed5
       - python -m ppn_jax.sweep configs/sweeps/hopper_gap.yaml --only hopper_ppn_dpi1_dv2_dr2_seed5
+      - python -m ppn_jax.sweep configs/sweeps/hopper_gap.yaml --only hopper_ppn_d2_ar100_seed5
     machines: >-
       H200, the 50 agents of the first command in one program; the projection-off pair and the squared-loss pair:
       CPU with mujoco and mujoco-mjx 4.1.0, 10 agents in one program each; seeds 5-9: CPU (2 cores) with mujoco
-      and mujoco-mjx 4.1.0, 15 agents in one program, and each pair's, 10; alpha_r=10's, the standardised
-      target's, the encoder's without model gradients and PPN d_pi=1 d_v=2 d_r=2's alone, 5 agents each, with mujoco and mujoco-mjx 4.2.0
+      and mujoco-mjx 4.1.0, 15 agents in one program, and each pair's, 10; alpha_r=10's and 100's, the
+      standardised target's, the encoder's without model gradients and PPN d_pi=1 d_v=2 d_r=2's alone, 5 agents
+      each, with mujoco and mujoco-mjx 4.2.0
       (each result's summary holds its program's compile and training time, for the last command that trained
       it).
     controls_from: baseline
@@ -139,8 +142,8 @@ experiments:
         the real state's at full weight, for every head, is what helps.
       - **The model's gradients help the encoder.** Stopping them makes PPN significantly worse than every
         control at 10 seeds, PPO2 and PPN d=2 alike: the depth rollout is not what costs PPN on hopper.
-      - **The reward head's signal is not the cause.** alpha_r of 10 and the standardised target (both at 10 seeds)
-        are ahead of PPN d=2 in mean, alpha_r of 100 behind it, none significantly. The reward head alone added
+      - **The reward head's signal is not the cause.** alpha_r of 10 and 100 and the standardised target (all at
+        10 seeds) are ahead of PPN d=2 in mean, none significantly. The reward head alone added
         to PPO2's terms, with no depth rollout (PPN d_pi=1 d_v=0 d_r=1), is level with PPO2 at 10 seeds: the auxiliary reward
         loss on the shared encoder neither costs PPO2 nor helps it on this task.
       - **The unit-length projection holds PPO2 back, not PPN.** At 10 seeds, without it PPO2 is ahead of both
