@@ -34,8 +34,9 @@ SUMMARY_FIELDS = ("compile_s", "compile_parts_s", "init_xla_s", "train_s", "eval
                   "eval_mean_return", "versions")
 
 
-def timed_start(name: str, arguments: list[str], run_root: str) -> dict:
-    """Runs `train.py ARGUMENTS` into a run directory of its own under `run_root`; its wall time and summary."""
+def timed_start(name: str, arguments: list[str], scratch: str) -> dict:
+    """Runs `train.py ARGUMENTS` into a run directory of its own under `scratch`; its wall time and summary."""
+    run_root = os.path.join(scratch, "runs")
     command = [sys.executable, os.path.join(ROOT, "train.py"), *arguments, "--run_dir", run_root,
                "--run_name", name, "--progress", "false"]
     start = time.time()
@@ -48,7 +49,8 @@ def timed_start(name: str, arguments: list[str], run_root: str) -> dict:
     with open(summary_path) as f:
         summary = json.load(f)
     print(f"{name}: wall {wall_s:.1f}s, compiled in {summary['compile_s']:.1f}s", file=sys.stderr)
-    return {"wall_s": round(wall_s, 2), "command": " ".join(["python train.py", *arguments]),
+    shown = [a.replace(scratch, "FOLDER") for a in arguments]  # a temporary folder's name says nothing to a reader
+    return {"wall_s": round(wall_s, 2), "command": " ".join(["python train.py", *shown]),
             **{field: summary.get(field) for field in SUMMARY_FIELDS}}
 
 
@@ -69,9 +71,8 @@ def main() -> int:
               "--eval_episodes", str(args.eval_episodes), *args.extra]
     with tempfile.TemporaryDirectory() as scratch:
         cache = ["--compilation_cache", os.path.join(scratch, "cache")]
-        runs = os.path.join(scratch, "runs")
-        fresh = timed_start("fresh", [*common, "--total_steps", str(args.total_steps), *cache], runs)
-        cached = timed_start("cached", [*common, "--total_steps", str(args.cached_steps), *cache], runs)
+        fresh = timed_start("fresh", [*common, "--total_steps", str(args.total_steps), *cache], scratch)
+        cached = timed_start("cached", [*common, "--total_steps", str(args.cached_steps), *cache], scratch)
     result = {"kind": "paper_run", "card": card_name(), "device_kind": jax.devices()[0].device_kind,
               "jax_version": jax.__version__, "task": args.task, "algo": args.algo, "depth": args.depth,
               "seeds": args.seeds, "total_steps": args.total_steps, "xla_flags": os.environ.get("XLA_FLAGS", ""),

@@ -106,6 +106,7 @@ def test_paper_run_times_a_fresh_and_a_cached_start_and_writes_its_json(tmp_path
     assert report["kind"] == "paper_run" and report["seeds"] == 2
     assert fresh["wall_s"] > fresh["compile_s"] > cached["compile_s"]  # the second start reads the first's cache
     assert set(fresh["compile_parts_s"]) >= {"task", "init", "trace", "xla"}
+    assert "--compilation_cache FOLDER/cache" in fresh["command"] and fresh["command"].startswith("python train.py")
     assert "| fresh |" in result.stdout and "| cached |" in result.stdout
 
 
