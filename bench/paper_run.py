@@ -87,7 +87,7 @@ def main() -> int:
     print("| start | steps per seed | wall s | compile s | train s | eval s |")
     for name, start in result["starts"].items():
         print(f"| {name} | {start['env_steps']:,} | {start['wall_s']:.1f} | {start['compile_s']:.1f} | "
-              f"{start['train_s']:.1f} | {start['eval_s']} |")
+              f"{start['train_s']:.1f} | {start['eval_s'] or 0:.1f} |")
     print(path)
     return 0
 

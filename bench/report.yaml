@@ -57,7 +57,8 @@ goals:
 
     The targets this page works toward, for ant, each figure computed from the result file its row names (the
     H100 throughput run is the one that measured brax's PPO beside ours; "paper-run" files come from
-    `bench/paper_run.py`). Below the table, what holds each goal not met, by the measurement that shows it.
+    `bench/paper_run.py`). Below the table, what holds each goal measured and not met, by the measurement that
+    shows it.
   rows:
     - what: "throughput setting: PPO2 / brax PPO"
       file: h100-ant-throughput.json
@@ -96,37 +97,26 @@ goals:
       over: ppo2_sps
       goal: {at_least: 0.5}
       why: |
-        the same cause, eleven states per window: the extra time per sample grows linearly with depth (the
-        time split's last line of the H200 run, d=1 to d=10).
+        the same cause, eleven states per window: the extra time per sample grows with depth, about linearly
+        from d=2 on (the time split's last line of the H200 run, d=1 to d=10).
     - what: "paper setting: 15 seeds x 1M steps, PPN d=2, one command, wall time with compile"
       file: h200-ant-paper-run.json
       of: starts.fresh.wall_s
       unit: " s"
       digits: 0
       goal: {at_most: 60}
-      why: |
-        latency: the paper setting runs 490 iterations of 320 sequential minibatch steps, each a chain of small
-        kernels for 15 agents, and the training time in the paper-run table is that chain; the compile and the
-        task's build (the table's split) come on top. The command-buffer lever below measures whether fewer
-        launches shorten it.
     - what: "compile of one training program, first start"
       file: h200-ant-paper-run.json
       of: starts.fresh.compile_s
       unit: " s"
       digits: 1
       goal: {at_most: 25}
-      why: |
-        the split in the paper-run table: XLA's compile of the training program and the task's build dominate;
-        the init program compiles alongside (lever 8).
     - what: "compile of one training program, cached start"
       file: h200-ant-paper-run.json
       of: starts.cached.compile_s
       unit: " s"
       digits: 1
       goal: {at_most: 3}
-      why: |
-        brax's task build, which compiles a few dozen small programs at every start (lever 6), and reading the
-        compiled programs back from the cache: the paper-run table's split shows each.
 runs:
   gym-agreement.json: |
     `python bench/gym_tasks.py --measure agreement` on a CPU: MJX in float32 against MuJoCo in float64. Read each
