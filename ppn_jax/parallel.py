@@ -55,7 +55,7 @@ def gpu_unused() -> str | None:
     if shutil.which("nvidia-smi") is None and not glob.glob("/dev/nvidia[0-9]*"):
         return None
     return ("an NVIDIA GPU is visible but JAX runs on the CPU; install JAX's CUDA wheels with "
-            "pip install -e '.[cuda12]' (or pip install 'jax[cuda12]').")
+            "pip install -e '.[cuda12]' (NVIDIA driver >= 525) or '.[cuda13]' (driver >= 580).")
 
 
 def plan(config: Config, num_agents: int) -> Plan:

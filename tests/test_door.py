@@ -65,7 +65,7 @@ def test_a_visible_gpu_unused_by_jax_gets_a_hint(tmp_path, monkeypatch):
     fake.chmod(0o755)
     monkeypatch.setenv("PATH", f"{tmp_path}:{os.environ['PATH']}")
     hint = parallel.gpu_unused()  # this machine's JAX runs on the CPU
-    assert hint is not None and "pip install -e '.[cuda12]'" in hint
+    assert hint is not None and "pip install -e '.[cuda12]'" in hint and "'.[cuda13]'" in hint
 
 
 @pytest.mark.parametrize("argv", [[sys.executable, "-m", "ppn_jax", "--help"],
