@@ -28,7 +28,7 @@ import jax
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 sys.path.insert(0, ROOT)
 
-from throughput import card_name  # noqa: E402
+from throughput import card_name, given_xla_flags  # noqa: E402
 
 SUMMARY_FIELDS = ("compile_s", "compile_parts_s", "init_xla_s", "train_s", "eval_s", "sps", "env_steps",
                   "eval_mean_return", "versions")
@@ -75,7 +75,7 @@ def main() -> int:
         cached = timed_start("cached", [*common, "--total_steps", str(args.cached_steps), *cache], scratch)
     result = {"kind": "paper_run", "card": card_name(), "device_kind": jax.devices()[0].device_kind,
               "jax_version": jax.__version__, "task": args.task, "algo": args.algo, "depth": args.depth,
-              "seeds": args.seeds, "total_steps": args.total_steps, "xla_flags": os.environ.get("XLA_FLAGS", ""),
+              "seeds": args.seeds, "total_steps": args.total_steps, "xla_flags": given_xla_flags(),
               "starts": {"fresh": fresh, "cached": cached}}
     os.makedirs(args.out, exist_ok=True)
     tag = f"-{args.tag}" if args.tag else ""

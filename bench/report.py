@@ -192,13 +192,16 @@ def paper_run(result: dict) -> tuple[str, list[str]]:
              f"d={result['depth']}, {result['seeds']} seeds; {_versions(fresh)}"
              + (f"; XLA_FLAGS={result['xla_flags']}" if result.get("xla_flags") else "") + ")")
     parts = ("task", "init", "trace", "xla")
-    out = ["| start | steps per seed | wall s | compiled in s | " + " | ".join(parts) + " | train s | evaluation s | "
-           "env steps/s |", "| --- |" + " ---: |" * (len(parts) + 7)]
+    # the init program's XLA compile runs beside the others, so it is not a part of "compiled in"
+    out = ["| start | steps per seed | wall s | compiled in s | " + " | ".join(parts) + " | init's xla, beside | "
+           "train s | evaluation s | env steps/s |", "| --- |" + " ---: |" * (len(parts) + 7)]
     for name, start in result["starts"].items():
         split = start.get("compile_parts_s") or {}
+        beside = start.get("init_xla_s")
         out.append(f"| {name} | {start['env_steps']:,} | {start['wall_s']:.1f} | {start['compile_s']:.1f} | "
                    + " | ".join(f"{split[p]:.1f}" if p in split else "" for p in parts)
-                   + f" | {start['train_s']:.1f} | {start.get('eval_s') or 0:.1f} | {_count(start['sps'])} |")
+                   + f" | {'' if beside is None else f'{beside:.1f}'} | {start['train_s']:.1f} | "
+                   f"{start.get('eval_s') or 0:.1f} | {_count(start['sps'])} |")
     return title, [*out, "", "Commands: " + "; ".join(f"`{s['command']}`" for s in result["starts"].values()), ""]
 
 

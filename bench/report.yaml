@@ -100,23 +100,44 @@ goals:
         the same cause, eleven states per window: the extra time per sample grows with depth, about linearly
         from d=2 on (the time split's last line of the H200 run, d=1 to d=10).
     - what: "paper setting: 15 seeds x 1M steps, PPN d=2, one command, wall time with compile"
-      file: h200-ant-paper-run.json
+      file: h100-ant-paper-run.json
       of: starts.fresh.wall_s
       unit: " s"
       digits: 0
       goal: {at_most: 60}
+      why: |
+        training alone takes longer than the goal (the train s column of the H100 paper-run table without
+        XLA_FLAGS). It is a chain of 156,800 minibatch steps (490 iterations x 10 epochs x 32 minibatches), each
+        waiting for the one before, and each step's work, 15 agents' updates of 128-wide networks on 64 windows, is
+        far too small to fill the card: the time is the chain's length times one step's latency, not the work.
+        XLA's command buffers, the lever aimed at that latency, left training within a few percent (lever 4).
+        Meeting the goal needs fewer sequential steps (larger minibatches or fewer epochs, which change the
+        algorithm) or a minibatch step several times faster; the start and the evaluation come on top.
     - what: "compile of one training program, first start"
-      file: h200-ant-paper-run.json
+      file: h100-ant-paper-run.json
       of: starts.fresh.compile_s
       unit: " s"
       digits: 1
       goal: {at_most: 25}
+      why: |
+        XLA's compile of the training program alone is above the goal (the table's xla column): the init
+        program's compile already runs beside it (lever 8) and the evaluation's during training (lever 9), and
+        building the task and tracing take a few seconds each, so what is left is the one training program: MJX's
+        step inside the rollout's scan, and the loss's forward and backward pass, its depth rollout unrolled, inside
+        the minibatch loop.
+        The command-buffer run's shorter compile is the pair's order, not the flag (lever 4).
     - what: "compile of one training program, cached start"
-      file: h200-ant-paper-run.json
+      file: h100-ant-paper-run.json
       of: starts.cached.compile_s
       unit: " s"
       digits: 1
       goal: {at_most: 3}
+      why: |
+        the trace is read back in a fraction of a second and the task and the init program cost little (the
+        cached row's task, init and trace columns); reading XLA's compiled training program back from the
+        persistent cache and loading it onto the card (the xla column) takes longer than the goal by itself. On a
+        2-core CPU the same read takes about a second (lever 6), so what holds the goal is loading a large GPU
+        executable, not compiling anything: only a smaller training program would load faster.
 runs:
   gym-agreement.json: |
     `python bench/gym_tasks.py --measure agreement` on a CPU: MJX in float32 against MuJoCo in float64. Read each
@@ -142,6 +163,12 @@ runs:
     `python bench/throughput.py --task ant --setting paper`. brax's PPO trains one seed, so here it steps 64 envs
     where our program steps 960: its row says what one brax PPO run of the paper's size does, not how the two
     trainers compare at equal work.
+  h100-ant-paper-run.json: |
+    `python bench/paper_run.py --task ant`: the paper's study (15 seeds x 1M steps, PPN d=2, the final evaluation
+    of 10 episodes per seed) as one `train.py` command from an empty compilation cache, then a 20,480-step start
+    of the same program from the cache it left.
+  h100-ant-paper-run-cmdbuf.json: |
+    The same pair under XLA's command buffers, right after the plain pair on the same machine (lever 4).
   h200-ant-throughput.json: |
     `python bench/throughput.py --task ant --setting throughput`; brax's PPO was not measured in this run.
 levers: |
@@ -171,7 +198,13 @@ levers: |
      a flag, so measured with and without in one process pair on one card; `bench/throughput.py --tag NAME`
      and `bench/paper_run.py --tag NAME` keep the second run's result apart and record its XLA_FLAGS. Predicted
      to help the paper setting most, whose 320 small minibatch steps per iteration are launch-bound: the pair of
-     `bench/paper_run.py` commands above measures it on the paper setting's wall time. Not measured yet.
+     `bench/paper_run.py` commands above measures it on the paper setting's wall time. Measured on an H100 (the two
+   paper-run tables, the plain pair first): training within a few percent of the plain run's, so launching the
+   minibatch loop's kernels is not what bounds the paper setting; each step's kernels wait on the step before.
+   The fresh start was shorter as a whole, but its compile fell by the same share as the parts the flag does not
+   touch (building the task, the init program, tracing), and so did the time outside the start and training (the
+   imports): the second process of the pair found its files in the machine's page cache. One pair; the flag
+   stays off.
   5. *Mixed precision* (`network_dtype: bfloat16`): every layer's matmul and activation in bfloat16, parameters,
      gradients, losses and the carried abstract state in float32. Predicted: under 5% in the throughput setting
      and nothing in the paper setting. The networks are 128 wide, so a minibatch step's matmuls are small: what
@@ -232,7 +265,9 @@ levers: |
      init's XLA compile 18.3 and 20.3 s beside it); 65.2 and 72.5 s wall before, 60.2 and 63.6 s after. With two
      cores the two compiles share the CPU, so the training program's trace (6.0 to 10.5 s) and XLA compile slow
      down, and a first start gains 6 to 8 s of the init's 17 to 18; a cached start stays at 1.5 to 1.7 s. A GPU
-     host (16 cores beside the card) has the cores to spare.
+     host (16 cores beside the card) has the cores to spare: on an H100 (the plain paper-run table) the init's
+     XLA compile, beside, took about as long as the init and trace columns together, and none of it is in the
+     start's "compiled in".
   9. *The final evaluation's program compiled while training*: the evaluation of every seed's final policy
      (`eval_episodes`, on by default) compiled its program after the last chunk, an MJX task's episode loop,
      while the device stood idle. Now, once the first chunk is dispatched, the main thread traces and lowers the
@@ -249,7 +284,9 @@ levers: |
      outside the start and training (the imports, the evaluation and its compile, the summary) fell from 37.4 and 37.4 s to
      19.6 and 18.6 s, of which the evaluation took 10.8 and 10.3 s; training rose from 61.6 and 60.1 s to 72.2 and
      68.4 s while the compile shared its cores; 140.8 and 138.3 s wall before, 131.4 and 126.4 s after, the same
-     evaluation return (867.1) each time.
+     evaluation return (867.1) each time. On an H100 (the plain paper-run table) the fresh start's evaluation at
+     the end, its program compiled during training, took no longer than the cached start's, whose program came
+     from the cache.
   10. Not built yet: fewer, larger kernels in the transition; selecting only the fields the next step reads when
       an episode ends (not exact: brax's tasks read derived fields of the state before a step).
 many_gpus: |

@@ -32,9 +32,14 @@ import numpy as np
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 sys.path.insert(0, ROOT)
 
-from ppn_jax import Config, envs, make_train, parallel, tasks  # noqa: E402
+from ppn_jax import CPU_SCHEDULER_FLAG, Config, envs, make_train, parallel, tasks  # noqa: E402
 
 SETTINGS = {"paper": dict(num_envs=64, seeds=15), "throughput": dict(num_envs=4096, seeds=1)}
+
+
+def given_xla_flags() -> str:
+    """XLA_FLAGS as the user set them: without the CPU scheduler flag that importing ppn_jax adds to every run."""
+    return " ".join(f for f in os.environ.get("XLA_FLAGS", "").split() if not f.startswith(CPU_SCHEDULER_FLAG))
 
 
 def card_name() -> str:
@@ -163,7 +168,7 @@ def main() -> int:
                   num_devices=args.num_devices)
 
     result = {"card": card_name(), "device_kind": jax.devices()[0].device_kind, "jax_version": jax.__version__,
-              "xla_flags": os.environ.get("XLA_FLAGS", ""),
+              "xla_flags": given_xla_flags(),
               "task": args.task, "setting": args.setting, "num_envs": num_envs, "unroll_length": args.unroll_length,
               "num_minibatches": args.num_minibatches, "epochs": args.epochs, "seeds": seeds,
               "layout": parallel.plan(base, seeds).describe(), "compile_s": {}}

@@ -54,7 +54,8 @@ experiments:
     machines: >-
       ant, hopper, humanoid, walker2d, swimmer: H100; halfcheetah: H200; inverted_pendulum,
       inverted_double_pendulum and every baselines-network row: CPU. A task's three runs trained in one program.
-      The real-state-full rows: CPU with mujoco and mujoco-mjx 4.1.0 (swimmer's: 4.2.0), one program per task.
+      The real-state-full rows: CPU with mujoco and mujoco-mjx 4.1.0 (swimmer's and hopper's: 4.2.0), one program
+      per task; hopper's 15 seeds train as three runs of 5, and its row counts the seeds that have results.
     findings: |
       The baselines network is the strongest PPO2 on hopper and inverted_double_pendulum and level with PPN d=1
       on swimmer, so on hopper the shared unit-length encoder costs PPO2 too. On inverted_double_pendulum a seed
@@ -63,7 +64,10 @@ experiments:
       state's terms at full weight, PPN d=2 ends every inverted_pendulum seed at the cap, as the other runs do, and
       on inverted_double_pendulum it is ahead of PPO2 and of PPN d=2 in mean with a smaller spread, neither
       significantly with 5 seeds; on swimmer it is ahead of PPO2 significantly and of PPN d=2 in mean, level
-      with PPN d=1.
+      with PPN d=1. On hopper, with seeds 0-4 of its 15, it is between PPN d=2 and PPO2 in mean and level with
+      both, its seeds spread wide: three end below every seed of the same variant's seeds 0-4 in the hopper
+      section (trained on an H100), two of them far below, and two above them all, so the section's 10 seeds and
+      these 5 do not yet agree on how far the variant closes the gap.
   hopper_gap:
     title: "Hopper: why PPN trails PPO2"
     question: |

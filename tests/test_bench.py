@@ -98,12 +98,15 @@ def test_paper_run_times_a_fresh_and_a_cached_start_and_writes_its_json(tmp_path
          "--total_steps", "1024", "--cached_steps", "1024", "--eval_episodes", "1", "--out", str(tmp_path), "--",
          "--num_envs", "8", "--num_minibatches", "4", "--iterations_per_chunk", "2"],
         capture_output=True, text=True, timeout=600, cwd=ROOT,
+        env={**os.environ, "XLA_FLAGS": "--xla_force_host_platform_device_count=1"},
     )
     assert result.returncode == 0, result.stderr[-3000:]
     (path,) = tmp_path.glob("*-toy_balance-paper-run.json")
     report = json.loads(path.read_text())
     fresh, cached = report["starts"]["fresh"], report["starts"]["cached"]
     assert report["kind"] == "paper_run" and report["seeds"] == 2
+    # the user's flags, not the CPU scheduler flag that importing ppn_jax adds
+    assert report["xla_flags"] == "--xla_force_host_platform_device_count=1"
     assert fresh["wall_s"] > fresh["compile_s"] > cached["compile_s"]  # the second start reads the first's cache
     assert set(fresh["compile_parts_s"]) >= {"task", "init", "trace", "xla"}
     assert "--compilation_cache FOLDER/cache" in fresh["command"] and fresh["command"].startswith("python train.py")
