@@ -125,7 +125,7 @@ goals:
         building the task and tracing take a few seconds each, so what is left is the one training program: MJX's
         step inside the rollout's scan, and the loss's forward and backward pass, its depth rollout unrolled, inside
         the minibatch loop.
-        The command-buffer run's shorter compile is the pair's order, not the flag (lever 4).
+        The command-buffer run's shorter compile is mostly the pair's order, not the flag (lever 4).
     - what: "compile of one training program, cached start"
       file: h100-ant-paper-run.json
       of: starts.cached.compile_s
@@ -199,12 +199,12 @@ levers: |
      and `bench/paper_run.py --tag NAME` keep the second run's result apart and record its XLA_FLAGS. Predicted
      to help the paper setting most, whose 320 small minibatch steps per iteration are launch-bound: the pair of
      `bench/paper_run.py` commands above measures it on the paper setting's wall time. Measured on an H100 (the two
-   paper-run tables, the plain pair first): training within a few percent of the plain run's, so launching the
-   minibatch loop's kernels is not what bounds the paper setting; each step's kernels wait on the step before.
-   The fresh start was shorter as a whole, but its compile fell by the same share as the parts the flag does not
-   touch (building the task, the init program, tracing), and so did the time outside the start and training (the
-   imports): the second process of the pair found its files in the machine's page cache. One pair; the flag
-   stays off.
+     paper-run tables; the plain pair ran first): training within a few percent of the plain run's, so
+     launching the minibatch loop's kernels is not what bounds the paper setting; each step's kernels wait on the
+     step before. The fresh start was shorter as a whole, but its compile fell by about the same share as the
+     parts the flag does not touch (building the task, the init program, tracing), and so did the time outside
+     the start and training (the imports), most likely because the second process found its files in the page
+     cache. One pair; the flag stays off.
   5. *Mixed precision* (`network_dtype: bfloat16`): every layer's matmul and activation in bfloat16, parameters,
      gradients, losses and the carried abstract state in float32. Predicted: under 5% in the throughput setting
      and nothing in the paper setting. The networks are 128 wide, so a minibatch step's matmuls are small: what
