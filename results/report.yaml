@@ -64,10 +64,10 @@ experiments:
       state's terms at full weight, PPN d=2 ends every inverted_pendulum seed at the cap, as the other runs do, and
       on inverted_double_pendulum it is ahead of PPO2 and of PPN d=2 in mean with a smaller spread, neither
       significantly with 5 seeds; on swimmer it is ahead of PPO2 significantly and of PPN d=2 in mean, level
-      with PPN d=1. On hopper, with seeds 0-4 of its 15, it is between PPN d=2 and PPO2 in mean and level with
-      both, its seeds spread wide: three end below every seed of the same variant's seeds 0-4 in the hopper
-      section (trained on an H100), two of them far below, and two above them all, so the section's 10 seeds and
-      these 5 do not yet agree on how far the variant closes the gap.
+      with PPN d=1. On hopper, with seeds 0-9 of its 15, it is level with PPO2 in mean and ahead of PPN d=2 at
+      the edge of significance, in line with the hopper section's 10 seeds of the same variant (level with
+      PPO2, significantly ahead of the 15-seed PPN d=2); its seeds spread wider than there (seeds 0 and 3 end
+      far below the rest).
   hopper_gap:
     title: "Hopper: why PPN trails PPO2"
     question: |
