@@ -169,6 +169,14 @@ runs:
     of the same program from the cache it left.
   h100-ant-paper-run-cmdbuf.json: |
     The same pair under XLA's command buffers, right after the plain pair on the same machine (lever 4).
+  h100-ant-scaling.json: |
+    `python bench/scaling.py --task ant --num_envs 64 256 1024 4096 16384 --seeds 1 4 16 64 --iterations 2
+    --calls 1`, all 21 programs compiled before any was timed. Steps per second grow almost in proportion to the
+    work up to about a thousand envs, where one agent's small kernels leave most of the card idle, then bend as
+    the card fills. Vmapped seeds buy the same as more envs of one agent: 16 seeds of 64 envs run as fast as one
+    agent of 1024 and 64 seeds as fast as one of 4096, which is why the paper's 15-seed study takes about the
+    wall time of one seed. The training share of the simulator's speed (the ratio columns) holds at every size: the
+    update grows with the batch as the rollout does, and PPN d=2 keeps a steady fraction of PPO2's speed.
   h200-ant-throughput.json: |
     `python bench/throughput.py --task ant --setting throughput`; brax's PPO was not measured in this run.
 levers: |
