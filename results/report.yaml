@@ -284,6 +284,7 @@ experiments:
       has no results yet.
     commands:
       - python -m ppn_jax.sweep configs/sweeps/more_tasks.yaml --only reacher_ppo2 reacher_ppn_d2
+      - python -m ppn_jax.sweep configs/sweeps/more_tasks.yaml --only pusher_ppo2 pusher_ppn_d2
       - >-
         python -m ppn_jax.sweep configs/sweeps/more_tasks.yaml --only playground-CartpoleSwingup_ppo2
         playground-CartpoleSwingup_ppn_d2
@@ -292,12 +293,16 @@ experiments:
         playground-PointMass_ppn_d2
     machines: >-
       reacher and CartpoleSwingup: CPU with mujoco and mujoco-mjx 4.1.0, playground 0.2.0; PointMass: CPU (2 cores,
-      shared with another run) with mujoco and mujoco-mjx 4.2.0, playground 0.2.0; a task's two runs in one
-      program.
+      shared with another run) with mujoco and mujoco-mjx 4.2.0, playground 0.2.0; pusher: H100; a task's two
+      runs in one program.
     findings: |
       - On reacher both learn: the training return rises over the whole run (the figure), and the deterministic
         evaluation, without the exploration noise, scores far above it. PPO2 is ahead of PPN d=2 significantly
         in training return, and in mean in the evaluation, with small spreads for both.
+      - On pusher both learn steadily over the whole run and are still climbing at 1M steps (the figure); the
+        deterministic evaluation, without the exploration noise, scores above the training return. PPO2 is
+        ahead of PPN d=2 in mean in training and in the evaluation, within noise; PPN d=2's best seed is the
+        best evaluated policy of either.
       - On CartpoleSwingup neither solves the task in 1M steps: a pole swung up and balanced earns close to 1
         per step, about 1000 per episode, and both stay far below that. The first logged returns (after about
         65K steps, when the first 1000-step episodes end) are already near the level where both stay for the rest
