@@ -36,7 +36,10 @@ gym_paper_after: |
   reproduces the paper but cannot separate the algorithms, and all three are above baselines' PPO2. On
   inverted_double_pendulum, all three are above the paper's PPN and, in mean, above baselines' PPO2; PPN at
   both depths is ahead of PPO2 in mean with a smaller spread, not significantly with 5 seeds, and every PPN seed
-  ends above baselines' PPO2.
+  ends above baselines' PPO2. On swimmer all three stay far below the paper's PPN and baselines' PPO2, as they do
+  on the brax-model swimmer of the baseline comparison; the task agrees with Gymnasium's own step by step
+  (docs/benchmarks.md), so the shortfall lies in the training, not in the task. PPN d=2 is ahead of PPO2 and of
+  PPN d=1 in mean, within noise.
 experiments:
   baseline:
     title: "The baseline comparison: PPO2, PPN d=1, PPN d=2"
@@ -259,11 +262,16 @@ experiments:
     machines: >-
       gym/InvertedPendulum-v4 and gym/InvertedDoublePendulum-v4: CPU (2 cores) with jax 0.10.2, mujoco and
       mujoco-mjx 4.1.0 and gymnasium 1.4.0, each task's three runs in one program (45 and 15 agents).
+      gym/Swimmer-v4: H100, each run its own program (15 agents); PPN d=1 trained its last 50 of 490 iterations
+      on the CPU (mujoco and mujoco-mjx 4.2.0), resumed from its checkpoint.
     findings: |
       On inverted_double_pendulum every seed's final policy reaches the episode's cap in the deterministic
       evaluation, PPO2's as well: the training returns, which include the sampling noise, are what separates the
       three. On inverted_pendulum all three reach the cap in training and evaluation, PPN d=1 on all seeds but
-      one.
+      one. On swimmer every variant has seeds that swim forward and seeds that end near zero or backward, in
+      training and in the evaluation alike, hence spreads comparable to the means. In mean none ends above its
+      first logged return, that of the episodes ending after about 65K steps (the figure): all three drop after
+      those first episodes and climb back over the rest of the run.
   ppn_check_983k:
     title: "A first check on hopper, PPO2 and PPN d=2 at 983K steps"
     question: |
