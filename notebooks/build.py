@@ -13,12 +13,14 @@ from nbformat.v4 import new_code_cell, new_markdown_cell, new_notebook
 HERE = os.path.dirname(os.path.abspath(__file__))
 
 INSTALL = '''# Install, unless ppn_jax is importable: from a checkout (this folder's parent), else (Colab) from the git
-# URL in PPN_JAX_REPO. On a GPU the cuda12 extra keeps a CUDA jax that satisfies our range (Colab's own) and
-# installs one otherwise. MUJOCO_GL=egl before anything imports mujoco: a headless machine draws through EGL.
+# URL in PPN_JAX_REPO. On a GPU a CUDA jax already installed (Colab's) is kept where it is in our range; only
+# without one does the cuda12 extra install it. MUJOCO_GL=egl before anything imports mujoco: a headless machine
+# draws through EGL.
 import importlib.util, os, shutil, subprocess, sys
 os.environ.setdefault("MUJOCO_GL", "egl")
 if importlib.util.find_spec("ppn_jax") is None:
-    extras = "analysis,render" + (",cuda12" if shutil.which("nvidia-smi") else "")
+    cuda_jax = any(importlib.util.find_spec(f"jax_cuda{major}_plugin") for major in (12, 13))
+    extras = "analysis,render" + (",cuda12" if shutil.which("nvidia-smi") and not cuda_jax else "")
     if os.path.exists("../pyproject.toml"):
         target = ["-e", f"..[{extras}]"]
     elif os.environ.get("PPN_JAX_REPO"):
