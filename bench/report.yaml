@@ -175,8 +175,9 @@ runs:
     work up to about a thousand envs, where one agent's small kernels leave most of the card idle, then bend as
     the card fills. Vmapped seeds buy the same as more envs of one agent: 16 seeds of 64 envs run as fast as one
     agent of 1024 and 64 seeds as fast as one of 4096, which is why the paper's 15-seed study takes about the
-    wall time of one seed. The training share of the simulator's speed (the ratio columns) holds at every size: the
-    update grows with the batch as the rollout does, and PPN d=2 keeps a steady fraction of PPO2's speed.
+    wall time of one seed. The training share of the simulator's speed (the ratio columns) stays near one level
+    at every size, PPO2's rising a little at the largest: the update grows with the batch as the rollout does,
+    and PPN d=2 keeps a steady fraction of PPO2's speed.
   h200-ant-throughput.json: |
     `python bench/throughput.py --task ant --setting throughput`; brax's PPO was not measured in this run.
 levers: |
