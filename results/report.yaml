@@ -67,10 +67,9 @@ experiments:
       state's terms at full weight, PPN d=2 ends every inverted_pendulum seed at the cap, as the other runs do, and
       on inverted_double_pendulum it is ahead of PPO2 and of PPN d=2 in mean with a smaller spread, neither
       significantly with 5 seeds; on swimmer it is ahead of PPO2 significantly and of PPN d=2 in mean, level
-      with PPN d=1. On hopper, with seeds 0-9 of its 15, it is level with PPO2 in mean and ahead of PPN d=2 at
-      the edge of significance, in line with the hopper section's 10 seeds of the same variant (level with
-      PPO2, significantly ahead of the 15-seed PPN d=2); its seeds spread wider than there (seeds 0 and 3 end
-      far below the rest).
+      with PPN d=1. On hopper, at 15 seeds, it is level with PPO2 and significantly ahead of PPN d=2, as the
+      hopper section's 10 seeds of the same variant are; its seeds spread wider than there (a few end far below
+      the rest).
   hopper_gap:
     title: "Hopper: why PPN trails PPO2"
     question: |
