@@ -57,7 +57,7 @@ experiments:
     machines: >-
       ant, hopper, humanoid, walker2d, swimmer: H100; halfcheetah: H200; inverted_pendulum,
       inverted_double_pendulum and every baselines-network row: CPU. A task's three runs trained in one program.
-      The real-state-full rows: CPU with mujoco and mujoco-mjx 4.1.0 (swimmer's and hopper's: 4.2.0), one program
+      The real-state-full rows: CPU with mujoco and mujoco-mjx 4.1.0 (swimmer's, hopper's and walker2d's: 4.2.0), one program
       per task; hopper's and walker2d's 15 seeds train as three runs of 5, and such a row counts the seeds that
       have results.
     findings: |
@@ -70,7 +70,8 @@ experiments:
       significantly with 5 seeds; on swimmer it is ahead of PPO2 significantly and of PPN d=2 in mean, level
       with PPN d=1. On hopper, at 15 seeds, it is level with PPO2 and significantly ahead of PPN d=2, as the
       hopper section's 10 seeds of the same variant are; its seeds spread wider than there (a few end far below
-      the rest).
+      the rest). On walker2d, with seeds 0-4 of its 15, it is ahead of PPO2 and of PPN d=2 in mean with a
+      smaller spread, neither significantly.
   hopper_gap:
     title: "Hopper: why PPN trails PPO2"
     question: |
