@@ -39,7 +39,11 @@ gym_paper_after: |
   ends above baselines' PPO2. On swimmer all three stay far below the paper's PPN and baselines' PPO2, as they do
   on the brax-model swimmer of the baseline comparison; the task agrees with Gymnasium's own step by step
   (docs/benchmarks.md), so the shortfall lies in the training, not in the task. PPN d=2 is ahead of PPO2 and of
-  PPN d=1 in mean, within noise.
+  PPN d=1 in mean, within noise. On hopper and walker2d all three are below both published columns; PPN is
+  ahead of PPO2 in mean at one depth (d=1 on hopper, d=2 on walker2d) and behind at the other, all within
+  noise, so Gymnasium's hopper does not show the gap that brax's hopper shows between PPO2 and PPN. On
+  halfcheetah all three are above both published columns, and PPO2 is ahead of PPN at both depths,
+  significantly of PPN d=2, where on brax's halfcheetah the three are level.
 experiments:
   baseline:
     title: "The baseline comparison: PPO2, PPN d=1, PPN d=2"
@@ -264,7 +268,8 @@ experiments:
       gym/InvertedPendulum-v4 and gym/InvertedDoublePendulum-v4: CPU (2 cores) with jax 0.10.2, mujoco and
       mujoco-mjx 4.1.0 and gymnasium 1.4.0, each task's three runs in one program (45 and 15 agents).
       gym/Swimmer-v4: H100, each run its own program (15 agents); PPN d=1 trained its last 50 of 490 iterations
-      on the CPU (mujoco and mujoco-mjx 4.2.0), resumed from its checkpoint.
+      on the CPU (mujoco and mujoco-mjx 4.2.0), resumed from its checkpoint. gym/Hopper-v4, gym/Walker2d-v4 and
+      gym/HalfCheetah-v4: H200, each task's three runs in one program (45 agents).
     findings: |
       On inverted_double_pendulum every seed's final policy reaches the episode's cap in the deterministic
       evaluation, PPO2's as well: the training returns, which include the sampling noise, are what separates the
@@ -272,7 +277,11 @@ experiments:
       one. On swimmer every variant has seeds that swim forward and seeds that end near zero or backward, in
       training and in the evaluation alike, hence spreads comparable to the means. In mean none ends above its
       first logged return, that of the episodes ending after about 65K steps (the figure): all three drop after
-      those first episodes and climb back over the rest of the run.
+      those first episodes and climb back over the rest of the run. On hopper and walker2d every variant has
+      seeds that learn to hop or walk far and seeds that do not, hence spreads of about half the mean; on hopper
+      the mean curves flatten or dip over the last fifth of the run, on walker2d they still rise. On halfcheetah
+      every seed of every variant runs forward, all three still climb at 1M steps, PPO2 leads from early in the
+      run, and the deterministic evaluation is above the training return for all three.
   ppn_check_983k:
     title: "A first check on hopper, PPO2 and PPN d=2 at 983K steps"
     question: |
