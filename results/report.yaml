@@ -62,8 +62,8 @@ experiments:
       ant, hopper, humanoid, walker2d, swimmer: H100; halfcheetah: H200; inverted_pendulum,
       inverted_double_pendulum and every baselines-network row: CPU. A task's three runs trained in one program.
       The real-state-full rows: CPU with mujoco and mujoco-mjx 4.1.0 (swimmer's, hopper's and walker2d's: 4.2.0), one program
-      per task; hopper's and walker2d's 15 seeds train as three runs of 5, and such a row counts the seeds that
-      have results.
+      per task; hopper's, walker2d's and halfcheetah's 15 seeds train as three runs of 5, and such a row counts the
+      seeds that have results.
     findings: |
       The baselines network is the strongest PPO2 on hopper and inverted_double_pendulum and level with PPN d=1
       on swimmer, so on hopper the shared unit-length encoder costs PPO2 too. On inverted_double_pendulum a seed
