@@ -169,6 +169,10 @@ experiments:
         15-seed one), so within the pair PPN d=2 is ahead of PPO2, at the edge of significance (the pair table).
         The paper's PPO2 most likely kept this loss, so on hopper the paper's order is what this setting gives:
         the Huber value loss suits PPO2 on this task and the squared one suits PPN.
+      - **The paper's own hopper does not show the gap.** On Gymnasium's Hopper-v4 (the -v2 task's model,
+        observation, reward and termination; the Gymnasium baseline comparison below), with these same settings
+        and the Huber value loss, PPO2 and PPN are level at both depths at 15 seeds, PPN d=1 ahead in mean. The
+        gap belongs to brax's hopper port at these settings, not to the task the paper ran.
   clipping:
     title: "Grounded vs ungrounded clipping, PPN d=2"
     question: |
