@@ -62,7 +62,8 @@ experiments:
       ant, hopper, humanoid, walker2d, swimmer: H100; halfcheetah: H200; inverted_pendulum,
       inverted_double_pendulum and every baselines-network row: CPU. A task's three runs trained in one program.
       The real-state-full rows: CPU with mujoco and mujoco-mjx 4.1.0 (swimmer's, hopper's and walker2d's: 4.2.0), one program
-      per task; hopper's, walker2d's and halfcheetah's 15 seeds train as three runs of 5, and such a row counts the
+      per task, but walker2d's seeds 5-14, which trained in one program on the H200 to iteration 370 and then on
+      the CPU; hopper's, walker2d's and halfcheetah's 15 seeds train as three runs of 5, and such a row counts the
       seeds that have results.
     findings: |
       The baselines network is the strongest PPO2 on hopper and inverted_double_pendulum and level with PPN d=1
@@ -74,8 +75,8 @@ experiments:
       significantly with 5 seeds; on swimmer it is ahead of PPO2 significantly and of PPN d=2 in mean, level
       with PPN d=1. On hopper, at 15 seeds, it is level with PPO2 and significantly ahead of PPN d=2, as the
       hopper section's 10 seeds of the same variant are; its seeds spread wider than there (a few end far below
-      the rest). On walker2d, with seeds 0-4 of its 15, it is ahead of PPO2 and of PPN d=2 in mean with a
-      smaller spread, neither significantly.
+      the rest). On walker2d, at 15 seeds, it is between PPN d=2 and PPO2 in mean, level with both; its seeds
+      0-4 were its steadiest, and seeds 5-14 spread as wide as the other rows.
   hopper_gap:
     title: "Hopper: why PPN trails PPO2"
     question: |
