@@ -63,8 +63,8 @@ experiments:
       inverted_double_pendulum and every baselines-network row: CPU. A task's three runs trained in one program.
       The real-state-full rows: CPU with mujoco and mujoco-mjx 4.1.0 (swimmer's, hopper's, walker2d's and
       halfcheetah's: 4.2.0), one program per task, but walker2d's seeds 5-14, which trained in one program on the
-      H200 to iteration 370 and then on the CPU; hopper's, walker2d's and halfcheetah's 15 seeds train as three runs of 5, and such a row counts the
-      seeds that have results.
+      H200 to iteration 370 and then on the CPU; hopper's, walker2d's and halfcheetah's 15 seeds train as three
+      runs of 5, and such a row counts the seeds that have results.
     findings: |
       The baselines network is the strongest PPO2 on hopper and inverted_double_pendulum and level with PPN d=1
       on swimmer, so on hopper the shared unit-length encoder costs PPO2 too. On inverted_double_pendulum a seed
