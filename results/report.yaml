@@ -63,8 +63,9 @@ experiments:
       inverted_double_pendulum and every baselines-network row: CPU. A task's three runs trained in one program.
       The real-state-full rows: CPU with mujoco and mujoco-mjx 4.1.0 (swimmer's, hopper's, walker2d's and
       halfcheetah's: 4.2.0), one program per task, but walker2d's seeds 5-14, which trained in one program on the
-      H200 to iteration 370 and then on the CPU; hopper's, walker2d's and halfcheetah's 15 seeds train as three
-      runs of 5, and such a row counts the seeds that have results.
+      H200 to iteration 370 and then on the CPU, and halfcheetah's seeds 5-14, which trained in a program of
+      their own; hopper's, walker2d's and halfcheetah's 15 seeds train as three runs of 5, and such a row counts
+      the seeds that have results.
     findings: |
       The baselines network is the strongest PPO2 on hopper and inverted_double_pendulum and level with PPN d=1
       on swimmer, so on hopper the shared unit-length encoder costs PPO2 too. On inverted_double_pendulum a seed
@@ -76,8 +77,9 @@ experiments:
       with PPN d=1. On hopper, at 15 seeds, it is level with PPO2 and significantly ahead of PPN d=2, as the
       hopper section's 10 seeds of the same variant are; its seeds spread wider than there (a few end far below
       the rest). On walker2d, at 15 seeds, it is between PPN d=2 and PPO2 in mean, level with both; its seeds
-      0-4 were its steadiest, and seeds 5-14 spread as wide as the other rows. On halfcheetah, with seeds 0-4 of
-      its 15, it is level with PPO2 and PPN d=2, which are level with each other.
+      0-4 were its steadiest, and seeds 5-14 spread as wide as the other rows. On halfcheetah, at 15 seeds, it is
+      behind PPO2 and PPN d=2 in mean, level with both, which are level with each other; its seeds 5-9 spread
+      widest, one of them ending far below the rest.
   hopper_gap:
     title: "Hopper: why PPN trails PPO2"
     question: |
