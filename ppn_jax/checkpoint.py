@@ -131,9 +131,9 @@ def _orbax_io() -> Iterator[None]:
         raise
     else:
         sys.unraisablehook = previous[1]
+        threading.excepthook = previous[2]
     finally:
         absl.setLevel(previous[0])
-        threading.excepthook = previous[2]
 
 
 def checksums(flat: dict[str, Any]) -> dict[str, str]:
