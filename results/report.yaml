@@ -23,7 +23,9 @@ paper_after: |
   behind significantly on hopper, at both depths, and on humanoid at d=1. The hopper section below finds what
   explains the hopper gap: the real state's weight in PPN's per-depth averages, and the value loss (with
   baselines' squared value loss, which the paper's PPO2 most likely kept, PPN d=2 is ahead of PPO2 on hopper, as
-  in the paper, at 10 seeds at the edge of significance).
+  in the paper, at 10 seeds at the edge of significance). With the real state's terms at full weight (the
+  baseline section's variant row), PPN d=2 is behind PPO2 significantly on none of the eight tasks, and ahead
+  significantly on ant and swimmer and at the edge of significance on humanoid.
 gym_paper: |
   The same comparison on Gymnasium's own -v4 tasks, the successors of the paper's -v2 tasks (same models,
   observations, rewards and termination; `gym/` tasks in the guide), beside the paper's PPN and OpenAI
@@ -52,8 +54,7 @@ experiments:
       network, same loop) against PPN at depth 1 and 2 on the eight tasks. The optional row "PPO2 (baselines net)"
       is PPO2 with OpenAI baselines' separate 64x64 tanh actor and critic instead of PPN's network. The optional
       row "PPN d=2 (real state full weight)" is the variant that closes the hopper gap (`depth_weighting:
-      real_state_full`, the hopper section below), same seeds and settings otherwise; a task without it has no
-      result for it yet.
+      real_state_full`, the hopper section below), same seeds and settings otherwise.
     commands:
       - python -m ppn_jax.sweep configs/sweeps/baseline.yaml
       - python -m ppn_jax.sweep configs/sweeps/baseline_network.yaml
@@ -61,8 +62,8 @@ experiments:
     machines: >-
       ant, hopper, humanoid, walker2d, swimmer: H100; halfcheetah: H200; inverted_pendulum,
       inverted_double_pendulum and every baselines-network row: CPU. A task's three runs trained in one program.
-      The real-state-full rows: CPU with mujoco and mujoco-mjx 4.1.0 (swimmer's, hopper's, walker2d's and
-      halfcheetah's: 4.2.0), one program per task, but walker2d's seeds 5-14, which trained in one program on the
+      The real-state-full rows: humanoid's on the H100, the others on the CPU with mujoco and mujoco-mjx 4.1.0
+      (swimmer's, hopper's, walker2d's, halfcheetah's and ant's: 4.2.0), one program per task, but walker2d's seeds 5-14, which trained in one program on the
       H200 to iteration 370 and then on the CPU, and halfcheetah's seeds 5-14, which trained in a program of
       their own; hopper's, walker2d's and halfcheetah's 15 seeds train as three runs of 5, and such a row counts
       the seeds that have results.
@@ -79,7 +80,12 @@ experiments:
       the rest). On walker2d, at 15 seeds, it is between PPN d=2 and PPO2 in mean, level with both; its seeds
       0-4 were its steadiest, and seeds 5-14 spread as wide as the other rows. On halfcheetah, at 15 seeds, it is
       behind PPO2 and PPN d=2 in mean, level with both, which are level with each other; its seeds 5-9 spread
-      widest, one of them ending far below the rest.
+      widest, one of them ending far below the rest. On ant it is level with PPN d=2 and, like it, significantly
+      ahead of PPO2. On humanoid it is ahead of both PPO2 and PPN d=2 in mean, at the edge of significance
+      against each (p just under 0.05), with the widest spread of the task's rows: its seeds span from as low as
+      the other rows' weakest to as high as their best, and many more of them end high. Across the eight tasks the variant is nowhere behind PPO2
+      or PPN d=2 significantly: it gives up none of PPN's lead on ant and swimmer, closes the hopper gap, and
+      moves humanoid up.
   hopper_gap:
     title: "Hopper: why PPN trails PPO2"
     question: |
