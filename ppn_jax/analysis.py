@@ -25,8 +25,9 @@ from ppn_jax import runlog
 from ppn_jax.config import OPTION_MARKS
 
 CDF_POINTS = {"ant": (2, 20, 200, 2000), "walker2d": (4, 40, 400, 4000)}
+# experiment and variant last: without them the rows of variants that share algo and depth are indistinguishable
 COLUMNS = ("task", "algo", "depth", "clipping", "seeds", "steps", "mean_return", "std_return", "eval_mean_return",
-           "eval_std_return")
+           "eval_std_return", "experiment", "variant")
 
 
 def load_results(folder: str) -> list[dict[str, Any]]:

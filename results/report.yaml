@@ -63,10 +63,10 @@ experiments:
       ant, hopper, humanoid, walker2d, swimmer: H100; halfcheetah: H200; inverted_pendulum,
       inverted_double_pendulum and every baselines-network row: CPU. A task's three runs trained in one program.
       The real-state-full rows: humanoid's on the H100, the others on the CPU with mujoco and mujoco-mjx 4.1.0
-      (swimmer's, hopper's, walker2d's, halfcheetah's and ant's: 4.2.0), one program per task, but walker2d's seeds 5-14, which trained in one program on the
-      H200 to iteration 370 and then on the CPU, and halfcheetah's seeds 5-14, which trained in a program of
-      their own; hopper's, walker2d's and halfcheetah's 15 seeds train as three runs of 5, and such a row counts
-      the seeds that have results.
+      (swimmer's, hopper's, walker2d's, halfcheetah's and ant's: 4.2.0), one program per task, but walker2d's
+      seeds 5-14, which trained in one program on the H200 to iteration 370 and then on the CPU, and
+      halfcheetah's seeds 5-14, which trained in a program of their own; hopper's, walker2d's and halfcheetah's
+      15 seeds train as three runs of 5, and such a row counts the seeds that have results.
     findings: |
       The baselines network is the strongest PPO2 on hopper and inverted_double_pendulum and level with PPN d=1
       on swimmer, so on hopper the shared unit-length encoder costs PPO2 too. On inverted_double_pendulum a seed
@@ -83,9 +83,9 @@ experiments:
       widest, one of them ending far below the rest. On ant it is level with PPN d=2 and, like it, significantly
       ahead of PPO2. On humanoid it is ahead of both PPO2 and PPN d=2 in mean, at the edge of significance
       against each (p just under 0.05), with the widest spread of the task's rows: its seeds span from as low as
-      the other rows' weakest to as high as their best, and many more of them end high. Across the eight tasks the variant is nowhere behind PPO2
-      or PPN d=2 significantly: it gives up none of PPN's lead on ant and swimmer, closes the hopper gap, and
-      moves humanoid up.
+      the other rows' weakest to as high as their best, and many more of them end high. Across the eight tasks
+      the variant is nowhere behind PPO2 or PPN d=2 significantly: it gives up none of PPN's lead on ant and
+      swimmer, closes the hopper gap, and moves humanoid up.
   hopper_gap:
     title: "Hopper: why PPN trails PPO2"
     question: |

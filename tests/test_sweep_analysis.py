@@ -283,6 +283,18 @@ def test_the_committed_report_is_what_the_report_command_writes(tmp_path):
         assert new.read() == committed.read()
 
 
+def test_the_committed_summary_names_each_row_once(tmp_path):
+    """results/summary.csv is what the report command writes, and experiment, task and variant name one row."""
+    root = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+    path = str(tmp_path / "summary.csv")
+    analysis.write_summary_csv(analysis.summary_rows(analysis.load_results(os.path.join(root, "results"))), path)
+    with open(path) as new, open(os.path.join(root, "results", "summary.csv")) as committed:
+        assert new.read() == committed.read()
+    with open(path) as f:
+        keys = [(r["experiment"], r["task"], r["variant"]) for r in csv.DictReader(f)]
+    assert len(keys) == len(set(keys))
+
+
 def test_named_pairs_of_variants_are_tested_against_each_other():
     def run(algo, depth, finals, options=None):
         return {"task": "hopper", "algo": algo, "depth": depth, "clipping": None if algo == "ppo2" else "grounded",
