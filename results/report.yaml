@@ -45,7 +45,8 @@ gym_paper_after: |
   ahead of PPO2 in mean at one depth (d=1 on hopper, d=2 on walker2d) and behind at the other, all within
   noise, so Gymnasium's hopper does not show the gap that brax's hopper shows between PPO2 and PPN. On
   halfcheetah all three are above both published columns, and PPO2 is ahead of PPN at both depths,
-  significantly of PPN d=2, where on brax's halfcheetah the three are level.
+  significantly of PPN d=2, where on brax's halfcheetah the three are level. On ant (for which baselines
+  publish no PPO2) all three end far above the paper's PPN and level with one another, well within noise.
 experiments:
   baseline:
     title: "The baseline comparison: PPO2, PPN d=1, PPN d=2"
@@ -283,7 +284,9 @@ experiments:
       mujoco-mjx 4.1.0 and gymnasium 1.4.0, each task's three runs in one program (45 and 15 agents).
       gym/Swimmer-v4: H100, each run its own program (15 agents); PPN d=1 trained its last 50 of 490 iterations
       on the CPU (mujoco and mujoco-mjx 4.2.0), resumed from its checkpoint. gym/Hopper-v4, gym/Walker2d-v4 and
-      gym/HalfCheetah-v4: H200, each task's three runs in one program (45 agents).
+      gym/HalfCheetah-v4: H200, each task's three runs in one program (45 agents). gym/Ant-v4: H100 with jax
+      0.11.2, mujoco 4.0.1 and mujoco-mjx 3.17.0, the three runs in one program (45 agents, about 77K steps/s),
+      stopped at a deadline after iteration 370 of 490 and resumed from its checkpoint.
     findings: |
       On inverted_double_pendulum every seed's final policy reaches the episode's cap in the deterministic
       evaluation, PPO2's as well: the training returns, which include the sampling noise, are what separates the
@@ -295,7 +298,10 @@ experiments:
       seeds that learn to hop or walk far and seeds that do not, hence spreads of about half the mean; on hopper
       the mean curves flatten or dip over the last fifth of the run, on walker2d they still rise. On halfcheetah
       every seed of every variant runs forward, all three still climb at 1M steps, PPO2 leads from early in the
-      run, and the deterministic evaluation is above the training return for all three.
+      run, and the deterministic evaluation is above the training return for all three. On ant every seed of
+      every variant ends above the paper's PPN, PPO2's seeds with the smallest spread; the three mean curves lie
+      on one another from start to end and still climb steeply at 1M steps, and the deterministic evaluation is
+      far above the training return for all three.
   ppn_check_983k:
     title: "A first check on hopper, PPO2 and PPN d=2 at 983K steps"
     question: |
