@@ -285,8 +285,8 @@ experiments:
       gym/Swimmer-v4: H100, each run its own program (15 agents); PPN d=1 trained its last 50 of 490 iterations
       on the CPU (mujoco and mujoco-mjx 4.2.0), resumed from its checkpoint. gym/Hopper-v4, gym/Walker2d-v4 and
       gym/HalfCheetah-v4: H200, each task's three runs in one program (45 agents). gym/Ant-v4: H100 with jax
-      0.11.2, mujoco 4.0.1 and mujoco-mjx 3.17.0, the three runs in one program (45 agents, about 77K steps/s),
-      stopped at a deadline after iteration 370 of 490 and resumed from its checkpoint.
+      0.11.2, mujoco 4.0.1 and mujoco-mjx 3.17.0, the three runs in one program (45 agents), stopped at a
+      deadline after iteration 370 of 490 and resumed from its checkpoint.
     findings: |
       On inverted_double_pendulum every seed's final policy reaches the episode's cap in the deterministic
       evaluation, PPO2's as well: the training returns, which include the sampling noise, are what separates the
