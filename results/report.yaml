@@ -31,7 +31,7 @@ gym_paper: |
   observations, rewards and termination; `gym/` tasks in the guide), beside the paper's PPN and OpenAI
   baselines' published PPO2 at 1M steps. Each task runs as its `:newton4` variant (the solver stopped after 4
   iterations, as in brax's ports), which agrees with Gymnasium step by step as closely as the model's own
-  settings do on every task but walker2d (docs/benchmarks.md). A task without a row has no results yet.
+  settings do on every task but walker2d (docs/benchmarks.md).
 gym_paper_after: |
   On inverted_pendulum, PPO2 and PPN d=2 end every seed at the episode's cap and PPN d=1 all seeds but one,
   which also falls short in the deterministic evaluation; the paper's PPN is at the cap as well, so the task
@@ -46,7 +46,10 @@ gym_paper_after: |
   noise, so Gymnasium's hopper does not show the gap that brax's hopper shows between PPO2 and PPN. On
   halfcheetah all three are above both published columns, and PPO2 is ahead of PPN at both depths,
   significantly of PPN d=2, where on brax's halfcheetah the three are level. On ant (for which baselines
-  publish no PPO2) all three end far above the paper's PPN and level with one another, well within noise.
+  publish no PPO2) all three end far above the paper's PPN and level with one another, well within noise. On
+  humanoid (no published PPO2 either) every seed of all three ends above the paper's PPN; PPN d=2 is ahead of
+  PPO2 at the edge of significance and ahead of PPN d=1 significantly, and PPN d=1 is behind PPO2 in mean, as
+  on brax's humanoid, where PPN d=1 trails PPO2 significantly and PPN d=2 is level with it.
 experiments:
   baseline:
     title: "The baseline comparison: PPO2, PPN d=1, PPN d=2"
@@ -246,7 +249,7 @@ experiments:
       PPO2 and PPN d=2 with it, 5 seeds, 1M steps, on hopper and walker2d, whose episodes end most often, and on
       the two pendulums, whose episodes end often until the pole is balanced, tested
       against the baseline comparison's every_step runs of the same settings (15 seeds; 5 on
-      inverted_double_pendulum). A task without a row has no results yet.
+      inverted_double_pendulum).
     commands:
       - >-
         python -m ppn_jax.sweep configs/sweeps/reset_states.yaml --only hopper_ppo2_per_segment
@@ -286,7 +289,9 @@ experiments:
       on the CPU (mujoco and mujoco-mjx 4.2.0), resumed from its checkpoint. gym/Hopper-v4, gym/Walker2d-v4 and
       gym/HalfCheetah-v4: H200, each task's three runs in one program (45 agents). gym/Ant-v4: H100 with jax
       0.11.2, mujoco 4.0.1 and mujoco-mjx 3.17.0, the three runs in one program (45 agents), stopped at a
-      deadline after iteration 370 of 490 and resumed from its checkpoint.
+      deadline after iteration 370 of 490 and resumed from its checkpoint. gym/Humanoid-v4: the same H100 and
+      versions, the three runs in one program (45 agents), stopped at deadlines after iterations 170 and 370 of
+      490 and resumed from its checkpoints.
     findings: |
       On inverted_double_pendulum every seed's final policy reaches the episode's cap in the deterministic
       evaluation, PPO2's as well: the training returns, which include the sampling noise, are what separates the
@@ -301,7 +306,10 @@ experiments:
       run, and the deterministic evaluation is above the training return for all three. On ant every seed of
       every variant ends above the paper's PPN, PPO2's seeds with the smallest spread; the three mean curves lie
       on one another from start to end and still climb steeply at 1M steps, and the deterministic evaluation is
-      far above the training return for all three.
+      far above the training return for all three. On humanoid the three mean curves lie on one another for
+      most of the run and part over its last fifth, where PPN d=2 climbs steeply; its spread comes from a few
+      seeds that end at more than twice PPO2's best, while its other seeds end where PPO2's do. PPN d=1's seeds
+      are the steadiest and mostly end below PPO2's middle.
   ppn_check_983k:
     title: "A first check on hopper, PPO2 and PPN d=2 at 983K steps"
     question: |
