@@ -25,17 +25,13 @@ TOLERANCE = {"Ant-v4": (0.2, 0.2), "Humanoid-v4": (1e-3, 1e-3),
              # the solver stopped after 4 iterations: 1.6e-3 measured (bench/gym_tasks.py --measure agreement)
              "Walker2d-v4:newton4": (1e-2, 1e-3)}
 SMOOTH = (1e-4, 1e-4)
-# One task with contacts and termination and one without run by default; the rest compile for minutes each on a
-# CPU, so they run with `-m slow` (or the whole suite with `-m ""`).
-DEFAULT = ("Hopper-v4", "InvertedPendulum-v4")
 
 
 def test_the_task_list_is_gym_tasks_own():
     assert tuple(tasks.GYM + name for name in gym_tasks.NAMES) == tasks.GYM_TASKS
 
 
-@pytest.mark.parametrize("name", [name if name in DEFAULT else pytest.param(name, marks=pytest.mark.slow)
-                                  for name in (*gym_tasks.NAMES, "Walker2d-v4:newton4")])
+@pytest.mark.parametrize("name", [*gym_tasks.NAMES, "Walker2d-v4:newton4"])
 def test_each_step_agrees_with_gymnasium(name):
     task, _, variant = name.partition(":")
     ours, ref = gym_tasks.GymTask(task, variant or None), gym.make(task).unwrapped
