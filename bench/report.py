@@ -257,8 +257,35 @@ def load_results(results_dir: str) -> list[tuple[str, dict]]:
     return loaded
 
 
-SECTIONS = {"gym_speed": gym_speed, "gym_agreement": gym_agreement, "gym_model_changes": gym_model_changes,
-            "scaling": scaling, "paper_run": paper_run}
+def kernels(result: dict) -> tuple[str, list[str]]:
+    """(heading, table) of a kernel count: per loop of the training iteration, its trip count, kernels per pass and
+    the op names that dominate its body."""
+    depth = f" d={result['depth']}" if result.get("depth") else ""
+    title = (f"## {result['card']}: kernels of {result['task']}, {result['algo']}{depth} ({result['seeds']} seeds x "
+             f"{result['num_envs']} envs x {result['unroll_length']} steps, {result['num_minibatches']} minibatches, "
+             f"{result['num_epochs']} epochs; jax {result['jax_version']})")
+    out = ["| loop | trip count | kernels per pass | most frequent in its body |", "| --- | ---: | ---: | --- |"]
+
+    def rows(loops: list[dict], parent: int | None) -> None:
+        for loop in loops:
+            share = (loop["trip_count"] or 1) * loop["kernels_per_pass"]
+            if parent is not None and loop["role"] != "minibatch step" and share < parent / 10:
+                continue  # small inner loops (the PRNG's rounds) are counted in their parents' passes
+            top = ", ".join(f"{name} {n}" for name, n in loop["top_ops"])
+            trip = loop["trip_count"] if loop["trip_count"] is not None else "data-dependent"
+            indent = "" if parent is None else "- "
+            out.append(f"| {indent}{loop['role']} | {trip} | {_count(loop['kernels_per_pass'])} | {top} |")
+            if parent is None:  # one level of inner loops
+                rows(loop["loops"], loop["kernels_per_pass"])
+
+    rows([loop for loop in result["loops"]  # the loops that hold at least 1% of the iteration's kernels
+          if (loop["trip_count"] or 1) * loop["kernels_per_pass"] >= result["kernels_per_iteration"] / 100], None)
+    out.append(f"| whole iteration | 1 | {_count(result['kernels_per_iteration'])} | |")
+    return title, out + [""]
+
+
+SECTIONS = {"kernels": kernels, "gym_speed": gym_speed, "gym_agreement": gym_agreement,
+            "gym_model_changes": gym_model_changes, "scaling": scaling, "paper_run": paper_run}
 
 
 def render(results_dir: str, words: dict) -> str:

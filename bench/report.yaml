@@ -51,6 +51,14 @@ method: |
   python bench/paper_run.py --task ant             # on the GPU
   XLA_FLAGS=--xla_gpu_enable_command_buffer=+WHILE,+CONDITIONAL python bench/paper_run.py --task ant --tag cmdbuf
   ```
+  `bench/kernels.py` counts the kernels of one training iteration where they repeat, from its optimized HLO on
+  the card it runs on: per rollout step, epoch and minibatch step, with the op names that dominate each body
+  (a fusion or a library call is one kernel; loops whose trip count depends on the data, such as MJX's
+  constraint solver, are listed and left out of the totals). It writes `bench/results/kernels-<card>-...json`.
+
+  ```bash
+  python bench/kernels.py --task ant --algo ppn --depth 2 --seeds 15 --out bench/results
+  ```
 goals:
   intro: |
     ## Goals
@@ -139,6 +147,13 @@ goals:
         2-core CPU the same read takes about a second (lever 6), so what holds the goal is loading a large GPU
         executable, not compiling anything: only a smaller training program would load faster.
 runs:
+  kernels-cpu-ant-ppn-d2.json: |
+    `python bench/kernels.py --task ant --algo ppn --depth 2 --seeds 15 --out bench/results` on a 2-core CPU
+    (mujoco-mjx 4.2.0). XLA's CPU backend fuses otherwise than the GPU's (its `ynn_fusion`s are its matrix
+    kernels), so these counts show where the kernels lie, not a GPU's totals. The minibatch step holds the
+    encoder, the transition twice and the three heads, forward and backward, and the optimiser.
+  kernels-cpu-ant-ppo2.json: |
+    The same for PPO2: its minibatch step evaluates the heads on one state per sample, without the transition.
   gym-model-changes.json: |
     `python bench/gym_tasks.py --measure model_changes --tasks Ant-v4 --steps 300` on a CPU: Ant-v4's model in MJX
     and in MuJoCo, both in float64, one MJX step from each MuJoCo state along a MuJoCo trajectory. With the joint

@@ -148,3 +148,78 @@ def test_the_model_changes_benchmark_compares_mjx_with_mujoco_per_change(tmp_pat
     assert set(report["changes"]) == {"as it is", "joint limits off", "Euler in place of RK4", "contact margins 0",
                                       "joint limits off, Euler"}
     assert all(0.0 <= row["parted"] <= 1.0 for row in report["changes"].values())
+
+
+HLO = """HloModule toy
+%fused_add (p: f32[4]) -> f32[4] {
+  %p = f32[4]{0} parameter(0)
+  ROOT %a = f32[4]{0} add(%p, %p)
+}
+%inner_body (t: (s32[], f32[4])) -> (s32[], f32[4]) {
+  %t = (s32[], f32[4]{0}) parameter(0)
+  %x = f32[4]{0} get-tuple-element(%t), index=1
+  %add_fusion.3 = f32[4]{0} fusion(%x), kind=kLoop, calls=%fused_add
+  %gemm.1 = f32[4]{0} custom-call(%add_fusion.3), custom_call_target="__cublas$gemm"
+  ROOT %r = (s32[], f32[4]{0}) tuple(%x, %gemm.1)
+}
+%branch_big (b: f32[4]) -> f32[4] {
+  %b = f32[4]{0} parameter(0)
+  %copy.1 = f32[4]{0} copy(%b)
+  ROOT %copy.2 = f32[4]{0} copy(%copy.1)
+}
+%branch_small (b: f32[4]) -> f32[4] {
+  ROOT %b = f32[4]{0} parameter(0)
+}
+%outer_body (t: (s32[], f32[4])) -> (s32[], f32[4]) {
+  %t = (s32[], f32[4]{0}) parameter(0)
+  %inner = (s32[], f32[4]{0}) while(%t), condition=%c, body=%inner_body, backend_config={"known_trip_count":{"n":"3"}}
+  %solver = (s32[], f32[4]{0}) while(%t), condition=%c, body=%inner_body
+  %x = f32[4]{0} get-tuple-element(%inner), index=1
+  %k = f32[4]{0} conditional(%p, %x, %x), branch_computations={%branch_big, %branch_small}
+  %add_fusion.7 = f32[4]{0} fusion(%k), kind=kLoop, calls=%fused_add
+  ROOT %r = (s32[], f32[4]{0}) tuple(%x, %add_fusion.7)
+}
+ENTRY %main (a: (s32[], f32[4])) -> (s32[], f32[4]) {
+  %a = (s32[], f32[4]{0}) parameter(0)
+  %sort.1 = f32[4]{0} sort(%a), dimensions={0}
+  ROOT %w = (s32[], f32[4]{0}) while(%a), condition=%c, body=%outer_body, backend_config={"known_trip_count":{"n":"5"}}
+}
+"""
+
+
+def _kernels_module():
+    sys.path.insert(0, os.path.join(ROOT, "bench"))
+    try:
+        import kernels
+    finally:
+        sys.path.pop(0)
+    return kernels
+
+
+def test_kernel_counts_of_a_hand_written_module():
+    """Fusions and library calls count once each, conditionals their largest branch, inner loops their trip count
+    times their body, and a loop of unknown trip count is listed but left out of the totals."""
+    kernels = _kernels_module()
+    config = kernels.Config(task="toy_balance", unroll_length=5, num_epochs=7, num_minibatches=9)
+    counts = kernels.count(HLO, config)
+    (outer,) = counts["loops"]
+    assert outer["role"] == "rollout step" and outer["trip_count"] == 5
+    assert outer["kernels_in_body"] == 3  # two copies of the larger branch, one fusion
+    inner, solver = outer["loops"]
+    assert (inner["trip_count"], inner["kernels_per_pass"]) == (3, 2)
+    assert solver["trip_count"] is None and solver["role"] == "data-dependent loop"
+    assert dict(inner["top_ops"]) == {"add_fusion": 1, "custom-call __cublas$gemm": 1}
+    assert outer["kernels_per_pass"] == 3 + 3 * 2
+    assert counts["kernels_outside_loops"] == 1 and counts["kernels_per_iteration"] == 1 + 5 * 9
+
+
+def test_kernel_counts_find_the_training_loops():
+    kernels = _kernels_module()
+    config = kernels.Config(task="toy_balance", algo="ppn", depth=2, seeds=2, num_envs=8, num_minibatches=4)
+    counts = kernels.count(kernels.iteration_hlo(config), config)
+    roles = {loop["role"]: loop for loop in counts["loops"]}
+    assert roles["rollout step"]["trip_count"] == config.unroll_length
+    epoch = roles["epoch"]
+    (minibatch,) = [inner for inner in epoch["loops"] if inner["role"] == "minibatch step"]
+    assert epoch["trip_count"] == config.num_epochs and minibatch["trip_count"] == config.num_minibatches
+    assert 0 < minibatch["kernels_per_pass"] < epoch["kernels_per_pass"] < counts["kernels_per_iteration"]
