@@ -21,11 +21,25 @@ def closest(word: str, accepted: Iterable[str]) -> str:
     return f" (did you mean {match[0]}?)" if match else ""
 
 
+class TypedHelpFormatter(argparse.HelpFormatter):
+    """Help that names each option's type (INT, FLOAT, TEXT) and its default, unless its help already says one."""
+
+    def _get_default_metavar_for_optional(self, action: argparse.Action) -> str:
+        return {int: "INT", float: "FLOAT"}.get(action.type, "TEXT")
+
+    def _get_help_string(self, action: argparse.Action) -> str:
+        text = action.help or ""
+        if action.default not in (None, False, argparse.SUPPRESS) and "default" not in text and action.option_strings:
+            text += f" (default: {action.default})"
+        return text
+
+
 class CommandParser(argparse.ArgumentParser):
     """argparse without prefix matching (`--learning_rat` is refused, not read as `--learning_rate`), whose errors
-    are one sentence with a suggestion instead of the usage text."""
+    are one sentence with a suggestion instead of the usage text, and whose help names types and defaults."""
 
     def __init__(self, *args, **kwargs):
+        kwargs.setdefault("formatter_class", TypedHelpFormatter)
         super().__init__(*args, allow_abbrev=False, **kwargs)
 
     def _options(self) -> list[str]:

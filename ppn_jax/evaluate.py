@@ -237,7 +237,7 @@ def main(argv: list[str] | None = None) -> int:
     quiet_logs()
 
     parser = CommandParser(prog="python -m ppn_jax.evaluate", description="Evaluate a run's checkpoint.")
-    parser.add_argument("run_dir")
+    parser.add_argument("run_dir", help="the run directory to evaluate")
     parser.add_argument("--episodes", type=int, default=10, help="episodes per seed")
     parser.add_argument("--mode", choices=MODES, default="mpc", help="action selection (transition ablation)")
     parser.add_argument("--depth", type=int, default=None, help="plan length d for trajectory/repeat (default: the "
