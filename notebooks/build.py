@@ -12,21 +12,26 @@ from nbformat.v4 import new_code_cell, new_markdown_cell, new_notebook
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 
-INSTALL = '''# Install, unless ppn_jax is importable: from a checkout (this folder's parent), else (Colab) from the git
-# URL in PPN_JAX_REPO. On a GPU a CUDA jax already installed (Colab's) is kept where it is in our range; only
-# without one does the cuda12 extra install it. MUJOCO_GL=egl before anything imports mujoco: a headless machine
-# draws through EGL.
+INSTALL = '''# Install, unless ppn_jax is importable: from a checkout (this folder's parent, or the folder PPN_JAX_REPO
+# names), else (Colab) from PPN_JAX_REPO's git URL (https://..., git@..., file://...). On a GPU a CUDA jax already
+# installed (Colab's) is kept where it is in our range; only without one does the cuda12 extra install it.
+# MUJOCO_GL=egl before anything imports mujoco: a headless machine draws through EGL.
 import importlib.util, os, shutil, subprocess, sys
 os.environ.setdefault("MUJOCO_GL", "egl")
 if importlib.util.find_spec("ppn_jax") is None:
     cuda_jax = any(importlib.util.find_spec(f"jax_cuda{major}_plugin") for major in (12, 13))
     extras = "analysis,render" + (",cuda12" if shutil.which("nvidia-smi") and not cuda_jax else "")
-    if os.path.exists("../pyproject.toml"):
-        target = ["-e", f"..[{extras}]"]
-    elif os.environ.get("PPN_JAX_REPO"):
-        target = [f"ppn_jax[{extras}] @ git+{os.environ['PPN_JAX_REPO']}"]
+    repo = os.environ.get("PPN_JAX_REPO") or ".."
+    if repo.startswith("git@"):  # scp-like address: pip takes it as ssh://
+        repo = "ssh://" + repo.replace(":", "/", 1)
+    folder = repo.removeprefix("file://") if "://" not in repo or repo.startswith("file://") else None
+    if folder is not None and os.path.exists(os.path.join(folder, "pyproject.toml")):
+        target = ["-e", f"{os.path.abspath(folder)}[{extras}]"]
+    elif folder is None:
+        target = [f"ppn_jax[{extras}] @ {repo if repo.startswith('git+') else 'git+' + repo}"]
     else:
-        sys.exit("Set PPN_JAX_REPO to ppn_jax's git URL (os.environ['PPN_JAX_REPO'] = '...') and run this cell again.")
+        sys.exit("Set PPN_JAX_REPO to ppn_jax's git URL or to a folder holding its checkout "
+                 "(os.environ['PPN_JAX_REPO'] = '...') and run this cell again.")
     subprocess.run([sys.executable, "-m", "pip", "install", "-q", *target], check=True)'''
 
 SMOKE = '''# SMOKE=1 shrinks everything to seconds (the toy task); otherwise a few minutes on a Colab GPU (Runtime >

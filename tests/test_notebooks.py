@@ -34,3 +34,33 @@ def test_notebooks_are_built_from_build_py():
         assert [(c.cell_type, c.source) for c in committed.cells] == [(c.cell_type, c.source) for c in built.cells], \
             "run python notebooks/build.py --execute and commit the notebooks"
         assert any(cell.get("outputs") for cell in committed.cells), "commit the notebooks with their outputs"
+
+
+@pytest.mark.parametrize(("repo", "target"), [
+    (None, ["-e", "{root}[analysis,render]"]),                 # the checkout around the notebooks
+    ("{root}", ["-e", "{root}[analysis,render]"]),             # a plain folder
+    ("file://{root}", ["-e", "{root}[analysis,render]"]),      # a file:// URL, which older pips reject
+    ("https://example.org/ppn_jax.git", ["ppn_jax[analysis,render] @ git+https://example.org/ppn_jax.git"]),
+    ("git@example.org:me/ppn_jax.git", ["ppn_jax[analysis,render] @ git+ssh://git@example.org/me/ppn_jax.git"]),
+])
+def test_the_install_cell_takes_a_folder_or_a_git_url(repo, target, monkeypatch):
+    import importlib.util
+    import shutil
+    import subprocess
+
+    root = os.path.dirname(NOTEBOOKS)
+    spec = importlib.util.spec_from_file_location("build", os.path.join(NOTEBOOKS, "build.py"))
+    build = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(build)
+    if repo is None:
+        monkeypatch.delenv("PPN_JAX_REPO", raising=False)
+    else:
+        monkeypatch.setenv("PPN_JAX_REPO", repo.format(root=root))
+    monkeypatch.chdir(NOTEBOOKS)
+    real_find_spec = importlib.util.find_spec
+    monkeypatch.setattr(importlib.util, "find_spec", lambda name: None if name == "ppn_jax" else real_find_spec(name))
+    monkeypatch.setattr(shutil, "which", lambda name: None)  # no GPU: no CUDA extra
+    calls = []
+    monkeypatch.setattr(subprocess, "run", lambda args, check: calls.append(args))
+    exec(build.INSTALL, {})
+    assert calls[0][-len(target):] == [t.format(root=root) for t in target]
