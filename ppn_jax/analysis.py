@@ -1,5 +1,7 @@
 """Statistics, tables and learning-curve plots of sweep results (`RESULTS_DIR/<experiment>/<run>.json`, written by
-`ppn_jax.sweep`); `ppn_jax.report` turns them into docs/results.md.
+`ppn_jax.sweep`). `python -m ppn_jax.analysis RESULTS_DIR --out DIR` writes RESULTS_DIR/summary.csv, DIR/results.md
+(per experiment: returns, Welch's tests against its controls, CDFs, the transition ablation) and
+DIR/figures/<experiment>.png (learning curves).
 
 A seed's final return is its training return: the mean raw return of the episodes of its last 10 iterations
 (`runlog.final_returns`); the evaluation return is a deterministic evaluation of the final policy, where the run
@@ -16,6 +18,7 @@ import glob
 import json
 import os
 import re
+import sys
 import warnings
 from typing import Any
 
@@ -316,3 +319,111 @@ def plot_experiment(results: list[dict[str, Any]], path: str) -> None:
         ax.axis("off")
     fig.tight_layout()
     fig.savefig(path, dpi=100)
+
+
+def returns_table(results: list[dict[str, Any]]) -> list[str]:
+    """Per run: final training return and deterministic evaluation, mean +- std over seeds."""
+    out = ["| task | variant | seeds | return (training) | return (evaluation) |", "| --- | --- | ---: | --- | --- |"]
+    for r in sorted(results, key=lambda r: (r["task"], by_variant(r))):
+        evaluation = pm(*stats(r.get("eval_return_by_seed")))
+        out.append(f"| {r['task']} | {variant(r)} | {r['seeds']} | "
+                   f"{pm(*stats(r['final_return_by_seed']))} | {evaluation} |")
+    return out + [""]
+
+
+def cdf_tables(results: list[dict[str, Any]], cdf_points: dict[str, tuple] = CDF_POINTS) -> list[str]:
+    """For the tasks of `cdf_points` (task name without its `:variant`, to the returns the CDF is read at): per
+    variant, a normal fitted to the seeds' final returns, read at those points."""
+    out = []
+    for task in sorted({r["task"] for r in results}):
+        points = cdf_points.get(task.split(":")[0])
+        if points is None:
+            continue
+        runs = sorted((r for r in results if r["task"] == task), key=by_variant)
+        out += [f"{task}: a normal fitted to the seeds' final returns, P(return <= x), as in the paper.", "",
+                "| variant | " + " | ".join(f"x = {x}" for x in points) + " |", "| --- |" + " --- |" * len(points)]
+        for r in runs:
+            values = [v for v in r["final_return_by_seed"].values() if v is not None]
+            out.append(f"| {variant(r)} | "
+                       + " | ".join(f"{p:.3f}" for p in normal_cdf(values, points)) + " |")
+        out.append("")
+    return out
+
+
+def _text(block: str | None) -> list[str]:
+    return [block.strip(), ""] if block else []
+
+
+def experiment_section(name: str, results: list[dict[str, Any]], all_results: list[dict[str, Any]],
+                       notes: dict[str, Any] | None = None, cdf_points: dict[str, tuple] = CDF_POINTS) -> list[str]:
+    """One experiment's markdown: its returns, the tests against its controls, CDFs, the ablation and its figure
+    (`figures/<name>.png`), with the words of `notes` (title, question, commands, machines, controls_from, pairs,
+    findings) where given."""
+    notes = notes or {}
+    out = [f"## {notes.get('title', name)}", ""] + _text(notes.get("question"))
+    commands = notes.get("commands") or []
+    if commands:
+        out += ["Reproduce:", "", "```bash", *commands, "```", ""]
+    if notes.get("machines"):
+        out += [f"Machines: {notes['machines'].strip()}", ""]
+    out += returns_table(results)
+    comparison = comparison_table(results)
+    if notes.get("controls_from"):
+        comparison += comparison_table(
+            results, [r for r in all_results if r["experiment"] == notes["controls_from"] and not r.get("options")])
+    comparison += pair_table(results, notes.get("pairs") or [])
+    out += comparison + cdf_tables(results, cdf_points) + ablation_table([r for r in results if r.get("ablation")])
+    out += [f"![{name}](figures/{name}.png)", ""] + _text(notes.get("findings"))
+    return out
+
+
+def analyse(results_dir: str, out_dir: str) -> dict[str, str]:
+    """Write RESULTS_DIR/summary.csv, OUT/results.md and OUT/figures/<experiment>.png; returns their paths."""
+    results = load_results(results_dir)
+    written = write_summary_and_figures(results, results_dir, out_dir)
+    out = ["# Results", "", f"Written by `python -m ppn_jax.analysis {results_dir} --out {out_dir}`.", ""]
+    for name in sorted({r["experiment"] for r in results}):
+        out += experiment_section(name, [r for r in results if r["experiment"] == name], results)
+    written["report"] = os.path.join(out_dir, "results.md")
+    with open(written["report"], "w") as f:
+        f.write("\n".join(out).rstrip() + "\n")
+    return written
+
+
+def write_summary_and_figures(results: list[dict[str, Any]], results_dir: str, out_dir: str) -> dict[str, str]:
+    """RESULTS_DIR/summary.csv and OUT/figures/<experiment>.png of loaded results; returns their paths."""
+    if not results:
+        raise FileNotFoundError(f"no run results under {results_dir}/<experiment>/<run>.json")
+    written = {"summary": os.path.join(results_dir, "summary.csv")}
+    write_summary_csv(summary_rows(results), written["summary"])
+    os.makedirs(os.path.join(out_dir, "figures"), exist_ok=True)
+    for experiment in sorted({r["experiment"] for r in results}):
+        written[experiment] = os.path.join(out_dir, "figures", f"{experiment}.png")
+        plot_experiment([r for r in results if r["experiment"] == experiment], written[experiment])
+    return written
+
+
+def main(argv: list[str] | None = None) -> int:
+    from ppn_jax.errors import CommandParser
+
+    parser = CommandParser(prog="ppn-analyse", description="Tables, tests and learning curves of sweep results.")
+    parser.add_argument("results_dir", help="folder of <experiment>/<run>.json results, as sweeps write them")
+    parser.add_argument("--out", default="analysis", help="folder for results.md and figures/ (default: analysis)")
+    args = parser.parse_args(argv)
+    try:
+        written = analyse(args.results_dir, args.out)
+    except (FileNotFoundError, ResultError, ValueError) as e:
+        print(f"error: {e}", file=sys.stderr)
+        return 2
+    for name, path in written.items():
+        print(f"{name}: {path}", file=sys.stderr)
+    return 0
+
+
+def entry() -> None:
+    """The `ppn-analyse` command (and `python -m ppn_jax.analysis`)."""
+    sys.exit(main())
+
+
+if __name__ == "__main__":
+    entry()

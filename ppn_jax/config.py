@@ -260,6 +260,11 @@ class Config:
         10, "host", "Episodes per seed of a deterministic evaluation of the final policy (0: none), printed beside "
         "the training return and kept in summary.json."
     )
+    eval_every: int = _field(
+        0, "host", "Also evaluate every this many iterations (a multiple of iterations_per_chunk; 0: only at the "
+        "end), eval_episodes episodes per seed, into evaluations.jsonl; the checkpoint of the best mean evaluation "
+        "return is kept in the run's best/ folder, a run directory for evaluate and load_policy."
+    )
     tensorboard: bool = _field(
         False, "host", "Also write TensorBoard event files: every metric's mean, std, min and max over seeds."
     )
@@ -508,7 +513,8 @@ def validate(config: Config, own_env: bool = False) -> Config:
         "keep_checkpoints",
     ):
         _positive(config, name)
-    for name in ("alpha_v", "alpha_r", "alpha_h", "seed", "eval_episodes", "checkpoint_every", "num_devices"):
+    for name in ("alpha_v", "alpha_r", "alpha_h", "seed", "eval_episodes", "checkpoint_every", "eval_every",
+                 "num_devices"):
         _non_negative(config, name)
     for name in FIELDS:
         value = getattr(config, name)
@@ -541,6 +547,11 @@ def validate(config: Config, own_env: bool = False) -> Config:
         f"checkpoint_every={config.checkpoint_every} is not accepted; it must be a multiple of "
         f"iterations_per_chunk={config.iterations_per_chunk} (or 0).",
     )
+    _check(config.eval_every % config.iterations_per_chunk == 0,
+           f"eval_every={config.eval_every} is not accepted; it must be a multiple of "
+           f"iterations_per_chunk={config.iterations_per_chunk} (or 0).")
+    _check(not config.eval_every or config.eval_episodes > 0,
+           f"eval_every={config.eval_every} is not accepted with eval_episodes=0; give eval_episodes >= 1.")
     if config.algo == "ppo2":
         for name in ("depth", "d_pi", "d_v", "d_r", "alpha_r"):
             _check(

@@ -124,7 +124,7 @@ def program_shape(configs: typing.Sequence[Config]) -> ProgramShape:
 
 
 # Traced and host fields that the shared chunk loop of one program reads, so its runs must agree on them.
-LOOP_FIELDS = ("total_steps", "checkpoint_every")
+LOOP_FIELDS = ("total_steps", "checkpoint_every", "eval_every")
 
 
 def program_key(config: Config) -> tuple:

@@ -24,9 +24,9 @@ CONFIG_FILE = "config.yaml"
 
 # Fields a resumed run may change (train.py --resume and a sweep alike): none changes the compiled shapes, the
 # algorithm or the seeds.
-RESUMABLE_FIELDS = ("total_steps", "progress", "tensorboard", "wandb", "eval_episodes", "checkpoint_every",
-                    "keep_checkpoints", "parallel", "num_devices", "unroll_depth", "minibatch_gather",
-                    "compilation_cache")
+RESUMABLE_FIELDS = ("total_steps", "progress", "tensorboard", "wandb", "eval_episodes", "eval_every",
+                    "checkpoint_every", "keep_checkpoints", "parallel", "num_devices", "unroll_depth",
+                    "minibatch_gather", "compilation_cache")
 
 
 class RunDirError(Exception):

@@ -191,9 +191,10 @@ def write_json(path: str, obj: Any, indent: int | None = None) -> None:
     write_atomically(path, json.dumps(strict(obj), indent=indent, allow_nan=False))
 
 
-def truncate_metrics(run_dir: str, iterations: int) -> None:
-    """Drop the rows after `iterations` (written after the checkpoint a run resumes from); atomic replace."""
-    path = os.path.join(run_dir, "metrics.jsonl")
+def truncate_metrics(run_dir: str, iterations: int, name: str = "metrics.jsonl") -> None:
+    """Drop the rows of the run's metrics file `name` after `iterations` (written after the checkpoint a run resumes
+    from); atomic replace."""
+    path = os.path.join(run_dir, name)
     if not os.path.exists(path):
         return
     kept = [row for row in read_metrics(path) if row["iteration"] <= iterations]

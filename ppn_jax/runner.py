@@ -8,6 +8,7 @@ parameter becomes non-finite (nothing is saved, the last good checkpoint stays, 
 from __future__ import annotations
 
 import concurrent.futures
+import json
 import os
 import signal
 import sys
@@ -124,6 +125,44 @@ def _on_host(tree):
     return jax.tree.map(lambda x: np.asarray(x) if _held_here(x) else x, tree)
 
 
+EVALUATIONS_FILE = "evaluations.jsonl"
+BEST_DIR = "best"
+
+
+class _Evaluations:
+    """A run's evaluations during training (`eval_every`): one row each in evaluations.jsonl, and the state of the
+    best mean return so far in best/, a run directory of its own (config.yaml, one checkpoint)."""
+
+    def __init__(self, config: Config, run_dir: str):
+        self.config, self.path, self.best_dir = config, os.path.join(run_dir, EVALUATIONS_FILE), None
+        rows = runlog.read_metrics(self.path) if os.path.exists(self.path) else []
+        self.best = max((row["eval_mean_return"] for row in rows), default=-np.inf)
+        self.run_dir, self.saver = run_dir, None
+
+    def record(self, iteration: int, result: dict, state, meta: dict) -> bool:
+        """Log one evaluation (`evaluate_final`'s result) of the state at `iteration`; keep the state in best/ if
+        its mean return beats every earlier one. Returns whether it did."""
+        row = {"iteration": iteration, "env_steps": iteration * self.config.batch_size,
+               **{k: result[k] for k in ("eval_mean_return", "eval_std_return", "eval_return_by_seed")}}
+        if jax.process_index() == 0:
+            with open(self.path, "a") as f:
+                f.write(json.dumps(runlog.strict(row), allow_nan=False) + "\n")
+        if not result["eval_mean_return"] > self.best:
+            return False
+        self.best = result["eval_mean_return"]
+        best_dir = os.path.join(self.run_dir, BEST_DIR)
+        if self.saver is None:
+            self.saver = checkpoint.Saver(best_dir, 1)
+            if jax.process_index() == 0:
+                save_yaml(self.config, os.path.join(best_dir, rundir.CONFIG_FILE))
+        self.saver.save(iteration, state, meta)
+        return True
+
+    def close(self) -> None:
+        if self.saver is not None:
+            self.saver.close()
+
+
 class _Member:
     """One run of a (possibly shared) program: its agents are `agents` of the stacked agent axis."""
 
@@ -132,6 +171,7 @@ class _Member:
         self.saver = checkpoint.Saver(run_dir, config.keep_checkpoints)
         self.writer = runlog.MetricsWriter(run_dir, config, primary=jax.process_index() == 0)
         self.rows = runlog.read_metrics(self.writer.path) if os.path.exists(self.writer.path) else []
+        self.evaluations = _Evaluations(config, run_dir) if config.eval_every else None
 
     def take(self, tree):
         """This run's part of a stacked tree (leaves [agents, ...]); pass the tree through `_on_host` first, once
@@ -290,6 +330,7 @@ def _prepare_dirs(configs: list[Config], resume_dirs: list[str | None], dirs: li
         with rundir.writing(f"the run directory {run_dir}"):
             if resume_dir is not None:
                 runlog.truncate_metrics(run_dir, iteration)
+                runlog.truncate_metrics(run_dir, iteration, EVALUATIONS_FILE)
                 _say(f"resuming {run_dir} at iteration {iteration}")
             save_yaml(config, os.path.join(run_dir, rundir.CONFIG_FILE))
     distributed.barrier("run directories prepared")
@@ -421,6 +462,23 @@ def _train(trainer: Trainer, configs: list[Config], run_dirs: list[str], layout,
         _say(f"checkpoint {iteration} saved in {time.time() - saved:.2f}s "
              f"({sum(checkpoint.size_bytes(m.run_dir, iteration) for m in savers) / 2**20:.1f} MiB)")
 
+    def evaluate(iteration: int, final: dict | None = None) -> dict:
+        """Each run's evaluation of the state at `iteration` (`final`: the final evaluation's, done already),
+        recorded by the runs that evaluate during training."""
+        evaluated = None if final else shared(_evaluated(state))
+        whole = shared(state)
+        results = {}
+        for m in members:
+            result = final[m.run_dir] if final else evaluate_final(trainer, m.config, m.take(evaluated))
+            if m.evaluations is not None:
+                better = m.evaluations.record(iteration, result, m.take(whole),
+                                              checkpoint.describe(m.config, *sizes, iteration))
+                _say(f"evaluation at iteration {iteration}: return {result['eval_mean_return']:.2f} +- "
+                     f"{result['eval_std_return']:.2f} over {m.config.seeds} seed{'s' * (m.config.seeds > 1)}"
+                     + (f", the best so far (kept in {os.path.join(m.run_dir, BEST_DIR)})" if better else ""))
+            results[m.run_dir] = result
+        return results
+
     def interrupted(iteration: int) -> RunInterrupted:
         return RunInterrupted(stop.signal_name, iteration, [m.run_dir for m in members])
 
@@ -435,6 +493,7 @@ def _train(trainer: Trainer, configs: list[Config], run_dirs: list[str], layout,
     # The evaluations' programs compile on this thread pool while the chunks train: on a GPU the host waits then.
     evaluation_pool = concurrent.futures.ThreadPoolExecutor(1, thread_name_prefix="evaluation-compile")
     train_start = time.time()
+    trained = False
     try:
         if _stopping(stop):
             if any(done_iterations not in checkpoint.saved_iterations(d) for d in run_dirs):
@@ -468,6 +527,8 @@ def _train(trainer: Trainer, configs: list[Config], run_dirs: list[str], layout,
             stopping = _stopping(stop)
             if last or stopping or (lead.checkpoint_every and iteration % lead.checkpoint_every == 0):
                 save(iteration, members)
+            if lead.eval_every and iteration % lead.eval_every == 0 and not (last or stopping):
+                evaluate(iteration)  # the last iteration's is the final evaluation, below
             steps = iteration * lead.batch_size
             recent = list(runlog.final_returns(members[0].rows, last=3).values())
             running = [row["return_in_progress"] for row in members[0].rows[-members[0].config.seeds:]]
@@ -475,6 +536,7 @@ def _train(trainer: Trainer, configs: list[Config], run_dirs: list[str], layout,
                             float(np.mean(recent)) if recent else None, elapsed, float(np.mean(running)))
             if stopping and not last:
                 raise interrupted(iteration)
+        trained = True
     except (OSError, rundir.RunDirError) as e:
         raise _write_failed(e, run_dirs) from None
     finally:
@@ -482,21 +544,34 @@ def _train(trainer: Trainer, configs: list[Config], run_dirs: list[str], layout,
         progress.close()
         for m in members:
             m.close()
+            if m.evaluations is not None and not trained:  # else the final evaluation records into it first
+                m.evaluations.close()
 
     train_s = time.time() - train_start
     steps = (lead.num_iterations - done_iterations) * lead.batch_size
     summaries = []
     final = shared(_evaluated(state)) if evaluating else None
+    finals = {}
+    for m in members:
+        if m.config.eval_episodes:
+            evaluated = time.time()
+            finals[m.run_dir] = {**evaluate_final(trainer, m.config, m.take(final)),
+                                 "eval_s": round(time.time() - evaluated, 2)}
+    if lead.eval_every:
+        try:
+            evaluate(lead.num_iterations, finals)
+        except (OSError, rundir.RunDirError) as e:
+            raise _write_failed(e, run_dirs) from None
+        finally:
+            for m in members:
+                m.evaluations.close()
     for m in members:
         summary = _summary(m.config, m.run_dir, m.rows, timing, train_s, steps * m.config.seeds)
         summary["trained_from_iteration"] = done_iterations  # a resumed run's train_s and sps cover only this part
         if len(members) > 1:
             summary["program_sps"] = round(steps * num_agents / max(train_s, 1e-9), 1)
             summary["shared_program_with"] = [o.run_dir for o in members if o is not m]
-        if m.config.eval_episodes:
-            evaluated = time.time()
-            summary.update(evaluate_final(trainer, m.config, m.take(final)))
-            summary["eval_s"] = round(time.time() - evaluated, 2)
+        summary.update(finals.get(m.run_dir, {}))
         if jax.process_index() == 0:
             try:
                 runlog.write_json(os.path.join(m.run_dir, "summary.json"), summary, indent=2)

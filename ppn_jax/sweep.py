@@ -1,7 +1,7 @@
 """Sweeps: a list of runs (task, algorithm, depth, clipping, seeds ...), each with its seeds vmapped in one program,
 resumable, so that a sweep can stop at a deadline and go on later, here or on another machine.
 
-`python -m ppn_jax.sweep SPEC.yaml [--minutes M] [--only NAME ...]`. A spec:
+`python -m ppn_jax.sweep SPEC.yaml [--minutes M] [--only NAME ...] [--results DIR] [--runs_dir DIR]`. A spec:
 
     name: baseline                 # results land in <results>/<name>/<run>.json
     results: results               # committed: final returns and learning curves per run
@@ -101,8 +101,10 @@ def run_name(config: Config, preset: str | None = None, spec_layout: tuple[int, 
     return name
 
 
-def load_spec(path: str) -> tuple[dict[str, Any], list[Config]]:
-    """The spec and its validated run configs (ConfigError with one sentence for anything wrong)."""
+def load_spec(path: str, results: str | None = None, runs_dir: str | None = None
+              ) -> tuple[dict[str, Any], list[Config]]:
+    """The spec and its validated run configs (ConfigError with one sentence for anything wrong); `results` and
+    `runs_dir`, where given, replace the spec's folders."""
     spec = read_yaml(path, "sweep spec") or {}
     if not isinstance(spec, dict):
         raise ConfigError(f"sweep spec {path} must be a mapping of keys ({', '.join(SPEC_KEYS)}), not a "
@@ -113,6 +115,7 @@ def load_spec(path: str) -> tuple[dict[str, Any], list[Config]]:
     spec.setdefault("name", os.path.splitext(os.path.basename(path))[0])
     spec.setdefault("results", "results")
     spec.setdefault("runs_dir", os.path.join("runs", "sweeps"))
+    spec.update({k: v for k, v in (("results", results), ("runs_dir", runs_dir)) if v is not None})
     for key in ("name", "results", "runs_dir"):
         if not isinstance(spec[key], str) or not spec[key]:
             raise ConfigError(f"sweep spec {path}: {key} must be a non-empty string, not {spec[key]!r}.")
@@ -230,7 +233,7 @@ def write_result(spec: dict[str, Any], config: Config, summary: dict[str, Any]) 
 # Fields a finished result may differ in from its spec: where the run lives, what it shows while training, and
 # how its program is laid out on devices (results equal up to float rounding).
 UNCOMPARED_FIELDS = ("run_dir", "run_name", "progress", "tensorboard", "wandb", "compilation_cache", "keep_checkpoints",
-                     "checkpoint_every", "parallel", "num_devices", "unroll_depth", "minibatch_gather")
+                     "checkpoint_every", "eval_every", "parallel", "num_devices", "unroll_depth", "minibatch_gather")
 
 
 def check_finished(spec: dict[str, Any], config: Config) -> None:
@@ -303,14 +306,9 @@ def program_groups(configs: list[Config], share_programs: bool = True) -> list[l
 FAILED_MARKER = "FAILED"
 
 
-def run_sweep(spec: dict[str, Any], configs: list[Config], minutes: float | None = None,
-              defer_ablation: bool = False) -> dict[str, str]:
+def run_sweep(spec: dict[str, Any], configs: list[Config], minutes: float | None = None) -> dict[str, str]:
     """Run every unfinished run, those that can share a program side by side (spec `share_programs`, default
     true); returns {run name: 'skipped' | 'finished' | 'stopped' | 'failed' | 'not started'}.
-
-    With `defer_ablation`, a run of a spec with an ablation stops once trained ('stopped', no result written): the
-    next sweep, here or wherever the run directories are taken, writes its result with the ablation, without
-    training again.
 
     A run whose loss or parameters go non-finite is marked failed (its directory gets a FAILED file with the reason,
     and later sweeps skip it until that file is removed); the other runs of its program resume without it."""
@@ -322,12 +320,11 @@ def run_sweep(spec: dict[str, Any], configs: list[Config], minutes: float | None
         return deadline is not None and time.time() > deadline
 
     def finish(config: Config, summary: dict[str, Any]) -> str:
-        # The ablation evaluates every mode from scratch (minutes on a big task); past the deadline, or deferred, it
-        # is left with the result to the next sweep: the run directory holds what it needs.
-        if spec.get("ablation") and (defer_ablation or past_deadline()):
-            why = "the ablation is deferred" if defer_ablation else "it finished training after the deadline"
-            print(f"sweep {spec['name']}: {config.run_name} is trained, but {why}; its result and ablation are "
-                  "left to the next sweep", file=sys.stderr)
+        # The ablation evaluates every mode from scratch (minutes on a big task); past the deadline it is left with
+        # the result to the next sweep: the run directory holds what it needs.
+        if spec.get("ablation") and past_deadline():
+            print(f"sweep {spec['name']}: {config.run_name} is trained, but it finished training after the deadline; "
+                  "its result and ablation are left to the next sweep", file=sys.stderr)
             return "stopped"
         write_result(spec, config, summary)
         return "finished"
@@ -341,7 +338,7 @@ def run_sweep(spec: dict[str, Any], configs: list[Config], minutes: float | None
         marker = os.path.join(runlog.run_path(config), FAILED_MARKER)
         if os.path.exists(result_path(spec, config)):
             status[config.run_name] = "skipped"
-            if spec.get("ablation") and not defer_ablation and add_missing_ablation(spec, config):
+            if spec.get("ablation") and add_missing_ablation(spec, config):
                 print(f"sweep {spec['name']}: {config.run_name} was finished; added its ablation", file=sys.stderr)
         elif os.path.exists(marker):
             status[config.run_name] = "failed"
@@ -390,12 +387,13 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("spec")
     parser.add_argument("--minutes", type=float, default=None, help="stop (with a checkpoint) after this long")
     parser.add_argument("--only", nargs="+", default=None, help="run only these run names")
-    parser.add_argument("--defer_ablation", action="store_true",
-                        help="leave trained runs' results and transition ablation to the next sweep (which may run "
-                        "on another machine, given the run directories), so that this one spends its time training")
+    parser.add_argument("--results", default=None, metavar="DIR",
+                        help="write results under DIR/<sweep>/ instead of the spec's results folder")
+    parser.add_argument("--runs_dir", default=None, metavar="DIR",
+                        help="keep run directories under DIR/<sweep>/ instead of the spec's runs_dir")
     args = parser.parse_args(argv)
     try:
-        spec, configs = load_spec(args.spec)
+        spec, configs = load_spec(args.spec, args.results, args.runs_dir)
     except ConfigError as e:
         print(f"error: {e}", file=sys.stderr)
         return 2
@@ -409,7 +407,7 @@ def main(argv: list[str] | None = None) -> int:
     from ppn_jax.runner import OutOfMemory
 
     try:
-        status = run_sweep(spec, configs, args.minutes, args.defer_ablation)
+        status = run_sweep(spec, configs, args.minutes)
     except (ConfigError, checkpoint.CheckpointError, rundir.RunDirError) as e:
         print(f"error: {e}", file=sys.stderr)
         return 2
@@ -420,8 +418,9 @@ def main(argv: list[str] | None = None) -> int:
         print(f"{name:<40} {state}")
     unfinished = [name for name, state in status.items() if state in ("stopped", "not started")]
     if unfinished:
-        print(f"to continue (stopped runs resume from their checkpoints): python -m ppn_jax.sweep {args.spec} "
-              f"--only {' '.join(unfinished)}", file=sys.stderr)
+        folders = "".join(f" --{k} {v}" for k, v in (("results", args.results), ("runs_dir", args.runs_dir)) if v)
+        print(f"to continue (stopped runs resume from their checkpoints): python -m ppn_jax.sweep {args.spec}"
+              f"{folders} --only {' '.join(unfinished)}", file=sys.stderr)
     failed = [name for name, state in status.items() if state == "failed"]
     if failed:
         print(f"failed: {', '.join(failed)} (each run directory's {FAILED_MARKER} file says why; remove it to try "

@@ -128,3 +128,44 @@ def test_the_final_evaluation_compiles_while_training_under_the_arguments_it_is_
     assert len(evaluate._PROGRAMS) == before + 1  # and the evaluations ran it rather than compiling their own
     assert all(not isinstance(p, concurrent.futures.Future) for p in evaluate._PROGRAMS.values())
     assert all(s["eval_s"] >= 0 and len(s["eval_return_by_seed"]) == 2 for s in summaries)
+
+
+def test_evaluations_during_training_keep_the_best_checkpoint_as_a_run_directory(tmp_path):
+    """eval_every evaluates at its iterations and at the end into evaluations.jsonl; best/ holds the state of the
+    best mean return, loads as a run directory, and a resume drops the evaluations after its checkpoint."""
+    import json
+    import os
+
+    from ppn_jax import Config, load_policy
+    from ppn_jax.policy import load_agents
+    from ppn_jax.runner import EVALUATIONS_FILE, train_runs
+
+    config = Config(task="toy_balance", algo="ppo2", num_envs=8, num_minibatches=2, unroll_length=16,
+                    total_steps=8 * 16 * 6, iterations_per_chunk=1, checkpoint_every=2, eval_every=2, seeds=2,
+                    episode_length=40, eval_episodes=2, progress=False, run_dir=str(tmp_path), run_name="run")
+    (summary,) = train_runs([config])
+    run_dir = os.path.join(str(tmp_path), "run")
+    with open(os.path.join(run_dir, EVALUATIONS_FILE)) as f:
+        rows = [json.loads(line) for line in f]
+    assert [r["iteration"] for r in rows] == [2, 4, 6]
+    assert rows[-1]["eval_mean_return"] == summary["eval_mean_return"]  # the last is the final evaluation
+    best = max(rows, key=lambda r: r["eval_mean_return"])
+    agents = load_agents(os.path.join(run_dir, "best"))
+    assert agents.iteration == best["iteration"]
+    load_policy(os.path.join(run_dir, "best"), seed=1)
+
+    with open(os.path.join(run_dir, EVALUATIONS_FILE), "a") as f:  # as if killed after evaluating iteration 8
+        f.write(json.dumps({**rows[-1], "iteration": 8}) + "\n")
+    train_runs([config.replace(total_steps=8 * 16 * 8)], resume_dirs=[run_dir])
+    with open(os.path.join(run_dir, EVALUATIONS_FILE)) as f:
+        assert [json.loads(line)["iteration"] for line in f] == [2, 4, 6, 8]
+
+
+def test_eval_every_is_checked_before_anything_compiles():
+    from ppn_jax import Config, ConfigError, validate
+
+    with pytest.raises(ConfigError, match="eval_every=3 is not accepted; it must be a multiple of "
+                                          "iterations_per_chunk=2"):
+        validate(Config(eval_every=3, iterations_per_chunk=2))
+    with pytest.raises(ConfigError, match="eval_every=2 is not accepted with eval_episodes=0"):
+        validate(Config(eval_every=2, iterations_per_chunk=2, eval_episodes=0))

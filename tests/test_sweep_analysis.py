@@ -2,6 +2,7 @@
 
 import csv
 import dataclasses
+import importlib.util
 import json
 import os
 import shutil
@@ -13,7 +14,20 @@ import pytest
 import yaml
 from scipy import stats
 
-from ppn_jax import analysis, checkpoint, report, runlog, sweep, tasks
+from ppn_jax import analysis, checkpoint, runlog, sweep, tasks
+
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+
+
+def _page_writer():
+    """results/report.py, the writer of this repository's results page (not part of the package)."""
+    spec = importlib.util.spec_from_file_location("results_page", os.path.join(ROOT, "results", "report.py"))
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+report = _page_writer()
 
 
 def write_spec(tmp_path):
@@ -87,8 +101,6 @@ def test_sweep_stops_in_time_resumes_and_skips_finished_runs(tmp_path, capsys, c
     assert sweep.finished_summary(configs[1]) == whole["summary"]
     assert sweep.run_sweep(spec, configs, minutes=0) == {"toy_balance_ppo2": "skipped", "toy_balance_ppn_d2": "stopped"}
     assert not os.path.exists(path)  # past the deadline: the ablation is left to the next sweep
-    assert sweep.main([spec_path, "--defer_ablation"]) == 0  # or deferred
-    assert not os.path.exists(path) and capsys.readouterr().out.split()[-1] == "stopped"
     # The final returns come from the log, not from the summary (a summary written elsewhere may disagree).
     summary_path = os.path.join(run_dirs[1], "summary.json")
     runlog.write_json(summary_path, {**whole["summary"], "final_return_by_seed": {"0": -1.0, "1": -1.0},
@@ -159,12 +171,12 @@ def test_a_finished_run_is_checked_against_the_edited_spec(tmp_path, capsys):
     assert not (tmp_path / "runs" / "edited" / "toy_balance_ppn_d1").exists()  # nothing trained
 
 
-def test_two_runs_that_one_label_cannot_tell_apart_stop_the_report(tmp_path, capsys):
+def test_two_runs_that_one_label_cannot_tell_apart_stop_the_analysis(tmp_path, capsys):
     results = tmp_path / "results"
     synthetic(results, "lr", "ant", "ppo2", None, [800.0, 1200.0])
     result = json.loads((results / "lr" / "ant_ppo2.json").read_text())
     (results / "lr" / "ant_ppo2_lr3.json").write_text(json.dumps(result))
-    assert report.main([str(results), "--out", str(tmp_path / "docs")]) == 2
+    assert analysis.main([str(results), "--out", str(tmp_path / "out")]) == 2
     assert "would share the row 'PPO2' on ant, but they are two runs" in capsys.readouterr().err
 
 
@@ -288,11 +300,11 @@ def test_more_seeds_of_a_run_merge_into_its_row(tmp_path, capsys):
     assert "adds seeds to hopper_ppn_d2, which has no result" in capsys.readouterr().err
 
 
-def test_report_on_a_corrupt_result_file_names_it_in_one_sentence(tmp_path, capsys):
+def test_analysis_of_a_corrupt_result_file_names_it_in_one_sentence(tmp_path, capsys):
     results = tmp_path / "results"
     synthetic(results, "baseline", "ant", "ppo2", None, [800.0, 1200.0])
     (results / "baseline" / "ant_ppn_d2.json").write_text('{"task": "ant", "final_ret')
-    assert report.main([str(results), "--out", str(tmp_path / "docs")]) == 2
+    assert analysis.main([str(results), "--out", str(tmp_path / "docs")]) == 2
     err = capsys.readouterr().err
     assert f"result file {results / 'baseline' / 'ant_ppn_d2.json'} is not valid JSON" in err
     assert "Traceback" not in err and not (tmp_path / "docs" / "results.md").exists()
@@ -304,7 +316,7 @@ def test_shipped_sweep_specs_load():
     assert counts == {"baseline.yaml": 24, "baseline_network.yaml": 8, "clipping.yaml": 16, "depth.yaml": 8,
                       "heads.yaml": 4, "ppn_check.yaml": 4, "smoke.yaml": 3, "hopper_gap.yaml": 28,
                       "baseline_real_state_full.yaml": 14, "more_tasks.yaml": 10, "gym_baseline.yaml": 24,
-                      "reset_states.yaml": 8, "calibration.yaml": 35}
+                      "reset_states.yaml": 8, "calibration.yaml": 36}
 
 
 def test_variants_sort_with_their_depths_as_numbers():
@@ -329,7 +341,7 @@ def test_final_returns_take_the_last_iterations_or_the_last_that_reported():
 
 def test_the_committed_report_is_what_the_report_command_writes(tmp_path):
     """docs/results.md holds no number typed by hand: written again from the committed results, it is unchanged."""
-    root = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+    root = ROOT
     results = analysis.load_results(os.path.join(root, "results"))
     path = report.write_report(results, os.path.join(root, "results"), str(tmp_path / "results.md"))
     with open(path) as new, open(os.path.join(root, "docs", "results.md")) as committed:
@@ -338,7 +350,7 @@ def test_the_committed_report_is_what_the_report_command_writes(tmp_path):
 
 def test_the_committed_summary_names_each_row_once(tmp_path):
     """results/summary.csv is what the report command writes, and experiment, task and variant name one row."""
-    root = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+    root = ROOT
     path = str(tmp_path / "summary.csv")
     analysis.write_summary_csv(analysis.summary_rows(analysis.load_results(os.path.join(root, "results"))), path)
     with open(path) as new, open(os.path.join(root, "results", "summary.csv")) as committed:
@@ -387,3 +399,65 @@ print(matplotlib.get_backend(), plt.get_fignums())
     done = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, check=True)
     assert done.stdout.split("\n")[-2] == "svg [1]"
     assert (tmp_path / "curve.png").stat().st_size > 0 and (tmp_path / "experiment.png").stat().st_size > 0
+
+
+def test_the_analysis_command_writes_tables_and_figures_of_a_users_results(tmp_path):
+    results = tmp_path / "results"
+    ppn, ppo2 = [1500.0, 1700.0, 900.0, 2100.0], [800.0, 1200.0, 1000.0]
+    synthetic(results, "mine", "ant", "ppn", 2, ppn)
+    synthetic(results, "mine", "ant", "ppo2", None, ppo2)
+    assert analysis.main([str(results), "--out", str(tmp_path / "out")]) == 0
+    page = (tmp_path / "out" / "results.md").read_text()
+    p = stats.ttest_ind(ppn, ppo2, equal_var=False).pvalue
+    assert "## mine" in page and f"| ant | PPN d=2 | {np.mean(ppn):.1f} +- {np.std(ppn):.1f} [4] | {p:.3f} |" in page
+    assert "Beside the paper" not in page and "ant: a normal fitted" in page  # the user's page, not ours
+    assert (tmp_path / "out" / "figures" / "mine.png").read_bytes()[:4] == b"\x89PNG"
+    assert (results / "summary.csv").exists()
+
+
+def _calibration_run(task, algo, finals, experiment="calibration", depth=None, network="baselines", **options):
+    return {"task": task, "algo": algo, "depth": depth, "clipping": None if algo == "ppo2" else "grounded",
+            "network": network, "preset": None if experiment == "gym_baseline" else "baselines", "num_envs": 64,
+            "unroll_length": 32, "seeds": len(finals), "options": options, "experiment": experiment,
+            "final_return_by_seed": {str(k): v for k, v in enumerate(finals)}}
+
+
+def test_the_claim_is_tested_against_the_strongest_ppo2():
+    """A ladder rung becomes the strongest PPO2 only where it beats baselines' configuration at p < 0.05; each PPN
+    run is ahead, level or behind it by Welch's test."""
+    task = "gym/Hopper-v4:newton4"
+    base = [2000.0, 2100.0, 1900.0, 2050.0, 1950.0]
+    noisy_rung = [2600.0, 1200.0, 3000.0, 1500.0, 2700.0]  # higher mean, within noise
+    results = [_calibration_run(task, "ppo2", base), _calibration_run(task, "ppo2", noisy_rung, std_mode="schedule"),
+               _calibration_run(task, "ppo2", [1000.0, 1100.0, 900.0], experiment="gym_baseline", network="ppn"),
+               _calibration_run(task, "ppn", [1000.0, 1200.0, 1100.0], experiment="gym_baseline", depth=2,
+                                network="ppn")]
+    assert report.strongest_ppo2(results, task) is results[0]
+    table = "\n".join(report.claim_table(results))
+    p = stats.ttest_ind([1000.0, 1200.0, 1100.0], base, equal_var=False).pvalue
+    assert f"| hopper | d=2, the paper's settings | 3 | 1100.0 +- 81.6 | baselines' configuration (64 x 32) | 5 | " \
+           f"2000.0 +- 70.7 | {p:.3f} | behind |" in table
+    better = _calibration_run(task, "ppo2", [3000.0, 3100.0, 2900.0], regression_loss="huber")
+    assert report.strongest_ppo2([*results, better], task) is better
+
+
+def test_a_shipped_spec_trains_into_folders_of_ones_own(tmp_path, capsys):
+    """--results and --runs_dir send a spec's results and run directories elsewhere, so a spec whose results are
+    committed trains again instead of skipping every run."""
+    spec = os.path.join(ROOT, "configs", "sweeps", "smoke.yaml")
+    name = sweep.load_spec(spec)[1][0].run_name
+    args = [spec, "--only", name, "--results", str(tmp_path / "mine"), "--runs_dir", str(tmp_path / "runs")]
+    assert sweep.main(args) == 0
+    assert (tmp_path / "mine" / "smoke" / f"{name}.json").exists()
+    assert (tmp_path / "runs" / "smoke" / name / "summary.json").exists()
+    assert sweep.main(args) == 0 and "skipped" in capsys.readouterr().out
+
+
+def test_the_ladder_puts_the_tasks_own_solver_beside_its_variant():
+    newton4 = _calibration_run("gym/Swimmer-v4:newton4", "ppo2", [30.0, 35.0, 25.0])
+    own_solver = _calibration_run("gym/Swimmer-v4", "ppo2", [40.0, 45.0, 35.0])
+    table = "\n".join(report.ladder_table([newton4, own_solver]))
+    p = stats.ttest_ind([40.0, 45.0, 35.0], [30.0, 35.0, 25.0], equal_var=False).pvalue
+    assert f"| gym/Swimmer-v4:newton4 | the task's own solver settings (`gym/Swimmer-v4`) | 3 | 40.0 +- 4.1 | " \
+           f"{p:.3f} |" in table
+    assert "| gym/Swimmer-v4 | baselines' configuration |" not in table  # no group of its own

@@ -31,5 +31,7 @@ runs:
   - {task: "gym/Swimmer-v4:newton4", network: ppn, seeds: 5}
   - {task: "gym/Swimmer-v4:newton4", network: ppn, algo: ppn, depth: 1}
   - {task: "gym/Swimmer-v4:newton4", network: ppn, algo: ppn, depth: 2}
+  # Gymnasium's own solver settings against newton4, on the task that misses baselines' figure
+  - {task: "gym/Swimmer-v4", seeds: 5}
   # baselines' own one-env layout
   - {task: "gym/Hopper-v4:newton4", num_envs: 1, unroll_length: 2048, seeds: 5}

@@ -1,4 +1,6 @@
-"""docs/results.md, written from the committed results: the paper beside ours, then one section per experiment.
+"""docs/results.md, this repository's results page, written from the committed results: the paper beside ours, our
+PPO2 calibrated against the field's, then one section per experiment (`ppn_jax.analysis`). Run from the repository's
+root: `python results/report.py`.
 
 Every number in it is computed here or in `analysis` from `results/<experiment>/<run>.json`; `results/report.yaml`
 holds only words and provenance: the introduction, and per experiment its title, question, the commands that
@@ -15,6 +17,8 @@ from typing import Any
 from ppn_jax import analysis, config
 from ppn_jax.config import LAYOUT_FIELDS, option_mark
 from ppn_jax.errors import CommandParser
+
+PAGE_COMMAND = "python results/report.py"
 
 # The paper's returns at 1M steps (its grounded and ungrounded clipping table; OpenAI Gym's MuJoCo -v2 tasks).
 PAPER = {
@@ -180,21 +184,27 @@ def ladder_table(results: list[dict[str, Any]]) -> list[str]:
     other layouts, and the paper's settings (the Gymnasium baseline's PPO2), with Welch's p against the first."""
     out = ["| task | PPO2 with | seeds | return | p vs baselines' configuration |",
            "| --- | --- | ---: | ---: | ---: |"]
-    for task in sorted({r["task"] for r in results if _is_calibration(r)}):
+    calibrated = {r["task"] for r in results if _is_calibration(r)}
+    for task in sorted(t for t in calibrated if ":" in t or not any(c.startswith(t + ":") for c in calibrated)):
         own = [r for r in results if r["task"] == task and r["algo"] == "ppo2"]
         base = max((r for r in own if _is_calibration(r)), key=lambda r: r["seeds"])
         # the one-setting changes in base's layout, and base's configuration in the other layouts
         rungs = [r for r in own if r["experiment"] == CALIBRATION_EXPERIMENT and r is not base
                  and (_layout(r) == _layout(base)) != _is_calibration(r)]
+        # the same configuration on the task's own solver settings (the task without its variant)
+        solver = [r for r in results if _is_calibration(r) and ":" in task and r["task"] == task.split(":")[0]
+                  and _layout(r) == _layout(base)]
         paper = [r for r in own if r["experiment"] == GYM_EXPERIMENT and not r.get("options")]
-        if not rungs and not paper:
+        if not rungs and not paper and not solver:
             continue
         values = list(base["final_return_by_seed"].values())
-        for r in [base, *sorted(rungs, key=_change), *paper]:
+        for r in [base, *sorted(rungs, key=_change), *solver, *paper]:
             if r is base:
                 label = "baselines' configuration"
             elif r in paper:
                 label = "the paper's settings (PPN's network, std schedule, Huber loss; gym_baseline)"
+            elif r in solver:
+                label = f"the task's own solver settings (`{r['task']}`)"
             elif _is_calibration(r):
                 label = "baselines' configuration, {} x {} layout".format(*_layout(r))
             else:
@@ -205,56 +215,70 @@ def ladder_table(results: list[dict[str, Any]]) -> list[str]:
     return out + [""] if len(out) > 2 else []
 
 
-def returns_table(results: list[dict[str, Any]]) -> list[str]:
-    """Per run: final training return and deterministic evaluation, mean +- std over seeds."""
-    out = ["| task | variant | seeds | return (training) | return (evaluation) |", "| --- | --- | ---: | --- | --- |"]
-    for r in sorted(results, key=lambda r: (r["task"], analysis.by_variant(r))):
-        evaluation = analysis.pm(*analysis.stats(r.get("eval_return_by_seed")))
-        out.append(f"| {r['task']} | {analysis.variant(r)} | {r['seeds']} | "
-                   f"{analysis.pm(*analysis.stats(r['final_return_by_seed']))} | {evaluation} |")
-    return out + [""]
+def _returns(result: dict[str, Any]) -> list[float]:
+    return list(result["final_return_by_seed"].values())
 
 
-def cdf_tables(results: list[dict[str, Any]]) -> list[str]:
-    """For the tasks whose CDF the paper reads (ant, walker2d, and their gym/ successors): per variant, a normal
-    fitted to the seeds' final returns, read at the paper's points."""
-    out = []
-    for task in sorted({r["task"] for r in results}):
-        points = analysis.CDF_POINTS.get(GYM_PAPER_TASKS.get(task.split(":")[0], task))
-        if points is None:
+def _ppo2_label(result: dict[str, Any]) -> str:
+    if result["experiment"] == GYM_EXPERIMENT:
+        return "the paper's settings"
+    label = "baselines' configuration ({} x {})".format(*_layout(result))
+    change = _change(result)
+    return f"{label} with {change}" if change else label
+
+
+def strongest_ppo2(results: list[dict[str, Any]], task: str) -> dict[str, Any] | None:
+    """The task's PPO2 in baselines' configuration (its run of most seeds), unless a run of the ladder or the
+    paper's settings beats it (Welch's p < 0.05), in which case the best of those; without a calibration run, the
+    paper's settings."""
+    own = [r for r in results if r["task"] == task and r["algo"] == "ppo2"
+           and r["experiment"] in (CALIBRATION_EXPERIMENT, GYM_EXPERIMENT) and not (
+               r["experiment"] == GYM_EXPERIMENT and r.get("options"))]
+    calibrated = [r for r in own if _is_calibration(r)]
+    if not calibrated:
+        return max(own, key=lambda r: r["seeds"], default=None)
+    base = max(calibrated, key=lambda r: r["seeds"])
+    mean = analysis.stats(base["final_return_by_seed"])[0]
+    better = [r for r in own if analysis.stats(r["final_return_by_seed"])[0] > mean
+              and (analysis.welch_p(_returns(r), _returns(base)) or 1.0) < 0.05]
+    return max(better, key=lambda r: analysis.stats(r["final_return_by_seed"])[0], default=base)
+
+
+def claim_table(results: list[dict[str, Any]]) -> list[str]:
+    """Per Gymnasium task: every PPN run (the paper's settings, and baselines' configuration on PPN's network)
+    against the strongest PPO2 found for it (`strongest_ppo2`), with Welch's p and whether PPN is ahead, level or
+    behind at p < 0.05."""
+    out = ["| task | PPN | seeds | return | strongest PPO2 | seeds | return | p | PPN is |",
+           "| --- | --- | ---: | ---: | --- | ---: | ---: | ---: | --- |"]
+    for task in sorted({r["task"] for r in results if r["experiment"] in (CALIBRATION_EXPERIMENT, GYM_EXPERIMENT)
+                        and r["task"].split(":")[0] in GYM_PAPER_TASKS},
+                       key=lambda t: list(GYM_PAPER_TASKS).index(t.split(":")[0])):
+        ppo2 = strongest_ppo2(results, task)
+        ppn = [r for r in results if r["task"] == task and r["algo"] == "ppn" and (
+            r["experiment"] == CALIBRATION_EXPERIMENT or (r["experiment"] == GYM_EXPERIMENT and not r.get("options")))]
+        if ppo2 is None or not ppn:
             continue
-        runs = sorted((r for r in results if r["task"] == task), key=analysis.by_variant)
-        out += [f"{task}: a normal fitted to the seeds' final returns, P(return <= x), as in the paper.", "",
-                "| variant | " + " | ".join(f"x = {x}" for x in points) + " |", "| --- |" + " --- |" * len(points)]
-        for r in runs:
-            values = [v for v in r["final_return_by_seed"].values() if v is not None]
-            out.append(f"| {analysis.variant(r)} | "
-                       + " | ".join(f"{p:.3f}" for p in analysis.normal_cdf(values, points)) + " |")
-        out.append("")
-    return out
+        name = GYM_PAPER_TASKS[task.split(":")[0]]
+        for r in sorted(ppn, key=lambda r: (r["experiment"] != GYM_EXPERIMENT, r["depth"])):
+            settings = "the paper's settings" if r["experiment"] == GYM_EXPERIMENT else (
+                "baselines' configuration with " + _change(r))
+            p = analysis.welch_p(_returns(r), _returns(ppo2))
+            ahead = analysis.stats(r["final_return_by_seed"])[0] > analysis.stats(ppo2["final_return_by_seed"])[0]
+            verdict = "level" if p is None or p >= 0.05 else ("ahead" if ahead else "behind")
+            out.append(f"| {name} | d={r['depth']}, {settings} | {r['seeds']} | "
+                       f"{analysis.pm(*analysis.stats(r['final_return_by_seed']))} | {_ppo2_label(ppo2)} | "
+                       f"{ppo2['seeds']} | {analysis.pm(*analysis.stats(ppo2['final_return_by_seed']))} | {_p(p)} | "
+                       f"{verdict} |")
+    return out + [""] if len(out) > 2 else []
 
 
 def _text(block: str | None) -> list[str]:
     return [block.strip(), ""] if block else []
 
 
-def experiment_section(name: str, results: list[dict[str, Any]], notes: dict[str, Any],
-                       all_results: list[dict[str, Any]]) -> list[str]:
-    out = [f"## {notes.get('title', name)}", ""] + _text(notes.get("question"))
-    commands = notes.get("commands") or []
-    if commands:
-        out += ["Reproduce:", "", "```bash", *commands, "python -m ppn_jax.report results --out docs", "```", ""]
-    if notes.get("machines"):
-        out += [f"Machines: {notes['machines'].strip()}", ""]
-    out += returns_table(results)
-    comparison = analysis.comparison_table(results)
-    if notes.get("controls_from"):
-        comparison += analysis.comparison_table(
-            results, [r for r in all_results if r["experiment"] == notes["controls_from"] and not r.get("options")])
-    comparison += analysis.pair_table(results, notes.get("pairs") or [])
-    out += comparison + cdf_tables(results) + analysis.ablation_table([r for r in results if r.get("ablation")])
-    out += [f"![{name}](figures/{name}.png)", ""] + _text(notes.get("findings"))
-    return out
+# The paper's CDF points for its tasks and their Gymnasium successors.
+CDF_POINTS = {**analysis.CDF_POINTS, **{gym: analysis.CDF_POINTS[paper] for gym, paper in GYM_PAPER_TASKS.items()
+                                        if paper in analysis.CDF_POINTS}}
 
 
 def write_report(results: list[dict[str, Any]], results_dir: str, path: str) -> str:
@@ -262,8 +286,8 @@ def write_report(results: list[dict[str, Any]], results_dir: str, path: str) -> 
     sections = notes.get("experiments") or {}
     experiments = sorted({r["experiment"] for r in results})
     order = [e for e in sections if e in experiments] + [e for e in experiments if e not in sections]
-    out = ["# Results", "", "Written by `python -m ppn_jax.report results --out docs` from `results/*/*.json`: its "
-           "words come from `results/report.yaml`, its numbers from the results alone.", ""]
+    out = ["# Results", "", f"Written by `{PAGE_COMMAND}` from `results/*/*.json`: its words come from "
+           "`results/report.yaml`, its numbers from the results alone.", ""]
     out += _text(notes.get("intro"))
     table = paper_table(results)
     if table:
@@ -278,9 +302,14 @@ def write_report(results: list[dict[str, Any]], results_dir: str, path: str) -> 
         out += _text(notes.get("calibration_after"))
         out += ["### From baselines' configuration to the paper's settings", ""] + _text(notes.get("ladder"))
         out += ladder_table(results) + _text(notes.get("ladder_after"))
+        out += ["### The paper's claim against the strongest PPO2", ""] + _text(notes.get("claim"))
+        out += claim_table(results) + _text(notes.get("claim_after"))
     for name in order:
-        out += experiment_section(name, [r for r in results if r["experiment"] == name], sections.get(name) or {},
-                                  results)
+        section = dict(sections.get(name) or {})
+        if section.get("commands"):
+            section["commands"] = [*section["commands"], PAGE_COMMAND]
+        out += analysis.experiment_section(name, [r for r in results if r["experiment"] == name], results,
+                                           section, CDF_POINTS)
     with open(path, "w") as f:
         f.write("\n".join(out).rstrip() + "\n")
     return path
@@ -289,23 +318,16 @@ def write_report(results: list[dict[str, Any]], results_dir: str, path: str) -> 
 def analyse(results_dir: str, out_dir: str) -> dict[str, str]:
     """Write RESULTS_DIR/summary.csv, OUT/results.md and OUT/figures/<experiment>.png; returns their paths."""
     results = analysis.load_results(results_dir)
-    if not results:
-        raise FileNotFoundError(f"no run results under {results_dir}/<experiment>/<run>.json")
-    written = {"summary": os.path.join(results_dir, "summary.csv"), "report": os.path.join(out_dir, "results.md")}
-    analysis.write_summary_csv(analysis.summary_rows(results), written["summary"])
-    os.makedirs(os.path.join(out_dir, "figures"), exist_ok=True)
-    for experiment in sorted({r["experiment"] for r in results}):
-        path = os.path.join(out_dir, "figures", f"{experiment}.png")
-        analysis.plot_experiment([r for r in results if r["experiment"] == experiment], path)
-        written[experiment] = path
-    write_report(results, results_dir, written["report"])
+    written = analysis.write_summary_and_figures(results, results_dir, out_dir)
+    written["report"] = write_report(results, results_dir, os.path.join(out_dir, "results.md"))
     return written
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = CommandParser(prog="python -m ppn_jax.report", description=__doc__.splitlines()[0])
-    parser.add_argument("results_dir", help="folder of <experiment>/<run>.json results (and report.yaml)")
-    parser.add_argument("--out", default="docs", help="folder for results.md and figures/")
+    parser = CommandParser(prog=PAGE_COMMAND, description=__doc__.splitlines()[0])
+    parser.add_argument("results_dir", nargs="?", default="results",
+                        help="folder of <experiment>/<run>.json results and report.yaml (default: results)")
+    parser.add_argument("--out", default="docs", help="folder for results.md and figures/ (default: docs)")
     args = parser.parse_args(argv)
     try:
         written = analyse(args.results_dir, args.out)
@@ -317,10 +339,5 @@ def main(argv: list[str] | None = None) -> int:
     return 0
 
 
-def entry() -> None:
-    """The `ppn-report` command (and `python -m ppn_jax.report`)."""
-    sys.exit(main())
-
-
 if __name__ == "__main__":
-    entry()
+    sys.exit(main())
