@@ -1,4 +1,4 @@
-# The words of docs/results.md; `python -m ppn_jax.report results --out docs` adds every number from the results.
+# The words of docs/results.md; `python results/report.py` adds every number from the results.
 intro: |
   Each run trains its seeds vmapped in one compiled program, 1M env steps per seed (1,003,520: whole chunks of
   iterations), with the paper's settings (OpenAI baselines' PPO2 for MuJoCo; PPN's network; the std schedule from
@@ -69,22 +69,47 @@ calibration_after: |
   lie within our spread on hopper and walker2d and just below it on halfcheetah, where CleanRL's own seeds are
   the tightest of the three columns. On inverted_pendulum ours ends above baselines' figure and level with
   CleanRL's: most seeds end at or near the episode's cap of 1000, and every seed's deterministic evaluation
-  reaches it. Swimmer has no result yet. The large differences on Gymnasium's tasks between our paper-setting
-  PPO2 and the published figures (the Gymnasium section above) come from the settings, which the ladder below
-  takes apart one at a time.
+  reaches it. Swimmer misses baselines' figure, on Gymnasium's own solver
+  settings as on newton4 (the ladder's solver row is level), so the solver is not the cause. CleanRL's own
+  script, run here on Gymnasium's CPU swimmer in float64 (its section below, 3 seeds), ends above our 64 x 32
+  runs and below baselines' figure; our PPO2 with the same 2048 samples per iteration stepped as 8 envs x 256
+  steps ends between, ahead of 64 x 32 in mean at the edge of significance with 5 seeds. The layout is the
+  likely cause of our swimmer's gap to CleanRL's: with 32-step segments of a 1000-step episode, GAE bootstraps
+  from the value after 32 steps, where swimmer's small, slow reward gives the value little to go on. Baselines'
+  -v2 figure lies above every swimmer run here, CleanRL's included; 15 seeds of the 8 x 256 layout, and of
+  baselines' own 1 x 2048, would settle it. The large differences on Gymnasium's tasks between our paper-setting PPO2 and the
+  published figures (the Gymnasium section above) come from the settings, which the ladder below takes apart
+  one at a time.
 ladder: |
   Each run changes one setting of baselines' configuration towards the paper's (5 seeds, in the same compiled
   program as the 15-seed run of baselines' configuration), and the last row of each task is our PPO2 at the
   paper's settings (the Gymnasium baseline's run). p: Welch's test against baselines' configuration.
 ladder_after: |
-  The policy's std is the setting that moves halfcheetah: with the paper's decaying std schedule in place of a
-  learned log-std, PPO2 in baselines' configuration ends where our paper-setting PPO2 does, far above both
-  published columns; baselines' learned std starts at 1 and stays wide. On walker2d the schedule is ahead in
-  mean, within noise at 5 seeds. No single setting accounts for hopper's and walker2d's drop at the paper's
-  settings: each rung alone is level with baselines' configuration, while all the paper's settings together
-  end significantly lower, so the drop comes from PPN's network or from the settings together. The value loss
-  (Huber against squared), the initialisation, and our GAE at time limits with batch-wide advantage
-  standardisation move no task beyond noise.
+  Per task, the setting that moves the return. Halfcheetah: the policy's std; with the paper's decaying std
+  schedule in place of a learned log-std, PPO2 in baselines' configuration ends where our paper-setting PPO2
+  does, far above both published columns (baselines' learned std starts at 1 and stays wide). Hopper: PPN's
+  network; PPO2 on it (the shared encoder with its unit-length features, one trunk for policy and value) ends
+  about where the paper's settings end, at the edge of significance with its 5 seeds. Swimmer: the env layout,
+  likely; the same 2048 samples per iteration as 8 envs x 256 steps end ahead of 64 x 32 in mean, at the edge
+  of significance with 5 seeds, where the other rungs, the solver's included, are level. Walker2d: no single rung beyond noise at 5 seeds (the std schedule is ahead in
+  mean), while all the paper's settings together end lower. The value loss (Huber against squared), the
+  initialisation, and our GAE at time limits with batch-wide advantage standardisation move no task beyond
+  noise.
+claim: |
+  Each PPN run on Gymnasium's tasks against the strongest PPO2 found for its task: baselines' configuration,
+  unless a rung of the ladder or the paper's settings beats it at p < 0.05 (on halfcheetah the std schedule
+  does). Ant and humanoid have no calibration run, so their PPO2 is the paper's settings'. PPN at the paper's
+  settings is the Gymnasium baseline's run; on hopper PPN also trained in baselines' configuration on PPN's
+  network (the calibration sweep's PPN runs). p: Welch's test; ahead or behind at p < 0.05, level otherwise.
+claim_after: |
+  Against a calibrated PPO2 the paper's headline, PPN level with or ahead of PPO2, does not survive on the
+  locomotion tasks whose PPO2 the paper's settings held back: PPN is behind on hopper (both depths, in both
+  settings) and on walker2d (both depths), behind at d=1 and level at d=2 on swimmer, and level on halfcheetah.
+  It stays ahead on inverted_double_pendulum (PPN's 5 seeds against 15 of PPO2) and level on inverted_pendulum,
+  and on ant and humanoid, which have no calibrated baseline yet, it is level with the paper-setting PPO2. On
+  hopper, PPN on the calibrated settings ends below PPO2 on the same network in mean (the ladder's PPN-network
+  row), so the transition model does not make up for the network it needs. Walker2d's, halfcheetah's and swimmer's PPN on the calibrated settings, and
+  a calibrated PPO2 for ant and humanoid, are not trained yet.
 experiments:
   baseline:
     title: "The baseline comparison: PPO2, PPN d=1, PPN d=2"
@@ -405,9 +430,29 @@ experiments:
     machines: >-
       gym/Hopper-v4, gym/Walker2d-v4 and gym/HalfCheetah-v4: H100 with jax 0.11.2, mujoco 4.0.1, mujoco-mjx
       3.17.0 and gymnasium 1.4.0, each task's five runs in one program (35 agents); walker2d stopped at
-      deadlines after iterations 10 and 460 of 490 and resumed from its checkpoints. gym/InvertedPendulum-v4 and
+      deadlines after iterations 10 and 460 of 490 and resumed from its checkpoints. gym/Swimmer-v4:newton4's
+      five runs (35 agents, 4m35s of training after a 68 s compile) and hopper's PPO2 and PPN on PPN's network
+      (35 agents in one program, stopped at deadlines after iterations 10 and 470 and resumed): H200 with the
+      same versions and brax 0.14.2. gym/InvertedPendulum-v4 and
       gym/InvertedDoublePendulum-v4: CPU (2 cores) with jax 0.10.2, mujoco and mujoco-mjx 4.2.0 and gymnasium
-      1.4.0, one program each (15 agents).
+      1.4.0, one program each (15 agents), as were swimmer on Gymnasium's own solver settings (5 agents) and in
+      the 8 x 256 layout (seeds 0-2, then seeds 3-4 as a second part of the run).
+  cleanrl:
+    title: "CleanRL's own PPO on Gymnasium's CPU swimmer"
+    question: |
+      CleanRL's `ppo_continuous_action.py` (commit 016ca33; baselines' configuration: one env, 2048-step segments,
+      the same hyperparameters; PyTorch), its algorithm unchanged (its TensorBoard logging left out, and the
+      observation space passed to `TransformObservation`, which Gymnasium 1.4 requires), on Gymnasium's own
+      Swimmer-v4 (MuJoCo on the CPU, float64),
+      1M steps (999,424: 488 iterations), 3 seeds: the swimmer that baselines' figure and ours disagree on,
+      trained by a second implementation on the original simulator. The final return is ours: the mean return
+      of the episodes of its last 10 iterations (`bench/cleanrl_result.py` reads CleanRL's log).
+    commands:
+      - "git clone https://github.com/vwxyzjn/cleanrl /tmp/cleanrl && git -C /tmp/cleanrl checkout 016ca33"
+      - "for s in 1 2 3; do python /tmp/cleanrl/cleanrl/ppo_continuous_action.py --env-id Swimmer-v4 --seed $s --no-cuda > /tmp/swimmer_s$s.log; done"
+      - "python bench/cleanrl_result.py --task gym/Swimmer-v4 --logs /tmp/swimmer_s1.log /tmp/swimmer_s2.log /tmp/swimmer_s3.log --total_steps 999424 --version 016ca33 --command 'ppo_continuous_action.py --env-id Swimmer-v4 --seed S --no-cuda' --out results/cleanrl/gym-Swimmer-v4_ppo2_cleanrl.json"
+    machines: >-
+      CPU (2 cores, one run at a time, one thread each) with torch 2.13.0, gymnasium 1.4.0 and mujoco 4.2.0.
   smoke:
     title: "Smoke sweep on the toy task"
     question: |

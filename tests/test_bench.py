@@ -223,3 +223,19 @@ def test_kernel_counts_find_the_training_loops():
     (minibatch,) = [inner for inner in epoch["loops"] if inner["role"] == "minibatch step"]
     assert epoch["trip_count"] == config.num_epochs and minibatch["trip_count"] == config.num_minibatches
     assert 0 < minibatch["kernels_per_pass"] < epoch["kernels_per_pass"] < counts["kernels_per_iteration"]
+
+
+def test_cleanrl_logs_become_a_result_with_our_final_return(tmp_path):
+    """The final return of a CleanRL log is ours: the mean of the episodes that end in the last 10 iterations."""
+    log = tmp_path / "seed1.log"
+    # 1000-step episodes, 2048 samples per iteration, 20 iterations: the last 10 iterations hold steps 20481-40960
+    log.write_text("".join(f"global_step={1000 * k}, episodic_return={float(k)}\nSPS: 1\n" for k in range(1, 41)))
+    out = tmp_path / "result.json"
+    args = ["--task", "gym/Swimmer-v4", "--logs", str(log), "--total_steps", "40960", "--command", "cleanrl ...",
+            "--out", str(out)]
+    result = subprocess.run([sys.executable, os.path.join(ROOT, "bench/cleanrl_result.py"), *args],
+                            capture_output=True, text=True, timeout=60)
+    assert result.returncode == 0, result.stderr
+    saved = json.loads(out.read_text())
+    assert saved["final_return_by_seed"] == {"0": sum(range(21, 41)) / 20}
+    assert saved["curves"]["0"]["env_steps"][:2] == [2048, 4096] and saved["source"]["command"] == "cleanrl ..."

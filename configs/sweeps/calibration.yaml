@@ -33,5 +33,7 @@ runs:
   - {task: "gym/Swimmer-v4:newton4", network: ppn, algo: ppn, depth: 2}
   # Gymnasium's own solver settings against newton4, on the task that misses baselines' figure
   - {task: "gym/Swimmer-v4", seeds: 5}
-  # baselines' own one-env layout
+  # baselines' own one-env layout, and one between it and 64 x 32 with the same 2048 samples per iteration
   - {task: "gym/Hopper-v4:newton4", num_envs: 1, unroll_length: 2048, seeds: 5}
+  - {task: "gym/Swimmer-v4:newton4", num_envs: 8, unroll_length: 256, seeds: 3}
+  - {task: "gym/Swimmer-v4:newton4", num_envs: 8, unroll_length: 256, seeds: 2, seed: 3}
