@@ -462,12 +462,11 @@ def _train(trainer: Trainer, configs: list[Config], run_dirs: list[str], layout,
         _say(f"checkpoint {iteration} saved in {time.time() - saved:.2f}s "
              f"({sum(checkpoint.size_bytes(m.run_dir, iteration) for m in savers) / 2**20:.1f} MiB)")
 
-    def evaluate(iteration: int, final: dict | None = None) -> dict:
-        """Each run's evaluation of the state at `iteration` (`final`: the final evaluation's, done already),
-        recorded by the runs that evaluate during training."""
+    def evaluate(iteration: int, final: dict | None = None) -> None:
+        """Evaluate each run's state at `iteration` (`final`: the final evaluation's results by run directory, done
+        already) and record it into the run's evaluations."""
         evaluated = None if final else shared(_evaluated(state))
         whole = shared(state)
-        results = {}
         for m in members:
             result = final[m.run_dir] if final else evaluate_final(trainer, m.config, m.take(evaluated))
             if m.evaluations is not None:
@@ -476,8 +475,6 @@ def _train(trainer: Trainer, configs: list[Config], run_dirs: list[str], layout,
                 _say(f"evaluation at iteration {iteration}: return {result['eval_mean_return']:.2f} +- "
                      f"{result['eval_std_return']:.2f} over {m.config.seeds} seed{'s' * (m.config.seeds > 1)}"
                      + (f", the best so far (kept in {os.path.join(m.run_dir, BEST_DIR)})" if better else ""))
-            results[m.run_dir] = result
-        return results
 
     def interrupted(iteration: int) -> RunInterrupted:
         return RunInterrupted(stop.signal_name, iteration, [m.run_dir for m in members])

@@ -34,7 +34,7 @@ BASELINES_PPO2 = {"halfcheetah": 1669, "hopper": 2316, "inverted_pendulum": 809,
 CLEANRL_PPO = {"halfcheetah": (1442.64, 46.03), "walker2d": (2287.95, 571.78), "hopper": (2382.86, 271.74),
                "inverted_pendulum": (963.09, 22.20), "humanoid": (716.11, 49.08)}
 CALIBRATION_EXPERIMENT = "calibration"
-CLEANRL_EXPERIMENT = "cleanrl"  # CleanRL's own script, run here (bench/cleanrl_result.py)
+CLEANRL_EXPERIMENT = "cleanrl"  # CleanRL's own script, run by us (bench/cleanrl_result.py)
 # The gym/ task that is each paper task's -v4 successor (any variant: gym/Hopper-v4:newton4 is still Hopper).
 GYM_PAPER_TASKS = {"gym/Hopper-v4": "hopper", "gym/Walker2d-v4": "walker2d", "gym/Swimmer-v4": "swimmer",
                    "gym/HalfCheetah-v4": "halfcheetah", "gym/InvertedPendulum-v4": "inverted_pendulum",
@@ -160,7 +160,7 @@ def calibration_table(results: list[dict[str, Any]]) -> list[str]:
         return []
     out = ["| task | ran as | envs x steps | seeds | baselines: PPO2 | CleanRL: PPO | ours: PPO2 | ours (evaluation) | "
            "baselines' within one std of ours |", "| --- | --- | --- | ---: | ---: | ---: | ---: | ---: | --- |"]
-    # CleanRL's script run here (the cleanrl experiment) where CleanRL publishes no figure for the task
+    # CleanRL's script as we ran it (the cleanrl experiment) where CleanRL publishes no figure for the task
     ran_here = {r["task"].split(":")[0]: r for r in results if r["experiment"] == CLEANRL_EXPERIMENT}
     for r in rows:
         task = GYM_PAPER_TASKS.get(r["task"].split(":")[0], r["task"])
@@ -168,7 +168,8 @@ def calibration_table(results: list[dict[str, Any]]) -> list[str]:
         cleanrl = CLEANRL_PPO.get(task)
         own_run = ran_here.get(r["task"].split(":")[0])
         cleanrl_cell = analysis.pm(*cleanrl) if cleanrl else (
-            f"{analysis.pm(*analysis.stats(own_run['final_return_by_seed']))} (run here, {own_run['seeds']} seeds)"
+            f"{analysis.pm(*analysis.stats(own_run['final_return_by_seed']))} "
+            f"(our run of its script, {own_run['seeds']} seeds)"
             if own_run else "")
         envs, steps = _layout(r)
         out.append(f"| {task} | `{r['task']}` | {envs} x {steps} | {r['seeds']} | {BASELINES_PPO2.get(task, '')} | "

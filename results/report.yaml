@@ -71,12 +71,12 @@ calibration_after: |
   CleanRL's: most seeds end at or near the episode's cap of 1000, and every seed's deterministic evaluation
   reaches it. Swimmer misses baselines' figure, on Gymnasium's own solver
   settings as on newton4 (the ladder's solver row is level), so the solver is not the cause. CleanRL's own
-  script, run here on Gymnasium's CPU swimmer in float64 (its section below, 3 seeds), ends above our 64 x 32
+  script, run by us on Gymnasium's CPU swimmer in float64 (its section below, 3 seeds), ends above our 64 x 32
   runs and below baselines' figure; our PPO2 with the same 2048 samples per iteration stepped as 8 envs x 256
   steps ends between, ahead of 64 x 32 in mean at the edge of significance with 5 seeds. The layout is the
   likely cause of our swimmer's gap to CleanRL's: with 32-step segments of a 1000-step episode, GAE bootstraps
   from the value after 32 steps, where swimmer's small, slow reward gives the value little to go on. Baselines'
-  -v2 figure lies above every swimmer run here, CleanRL's included; 15 seeds of the 8 x 256 layout, and of
+  -v2 figure lies above all of these swimmer runs, CleanRL's included; 15 seeds of the 8 x 256 layout, and of
   baselines' own 1 x 2048, would settle it. The large differences on Gymnasium's tasks between our paper-setting PPO2 and the
   published figures (the Gymnasium section above) come from the settings, which the ladder below takes apart
   one at a time.
