@@ -73,11 +73,11 @@ calibration_after: |
   settings as on newton4 (the ladder's solver row is level), so the solver is not the cause. CleanRL's own
   script, run by us on Gymnasium's CPU swimmer in float64 (its section below, 3 seeds), ends above our 64 x 32
   runs and below baselines' figure; our PPO2 with the same 2048 samples per iteration stepped as 8 envs x 256
-  steps ends between, ahead of 64 x 32 in mean at the edge of significance with 5 seeds. The layout is the
-  likely cause of our swimmer's gap to CleanRL's: with 32-step segments of a 1000-step episode, GAE bootstraps
-  from the value after 32 steps, where swimmer's small, slow reward gives the value little to go on. Baselines'
-  -v2 figure lies above all of these swimmer runs, CleanRL's included; 15 seeds of the 8 x 256 layout, and of
-  baselines' own 1 x 2048, would settle it. The large differences on Gymnasium's tasks between our paper-setting PPO2 and the
+  steps (15 seeds) ends within its spread and significantly above 64 x 32. So the layout is what holds our
+  swimmer back there, likely through GAE: with 32-step segments of a 1000-step episode it bootstraps from the
+  value after 32 steps, where swimmer's small, slow reward gives the value little to go on. Baselines'
+  -v2 figure lies above all of these swimmer runs, CleanRL's included; baselines' own 1 x 2048 layout is not
+  run yet. The large differences on Gymnasium's tasks between our paper-setting PPO2 and the
   published figures (the Gymnasium section above) come from the settings, which the ladder below takes apart
   one at a time.
 ladder: |
@@ -89,27 +89,28 @@ ladder_after: |
   schedule in place of a learned log-std, PPO2 in baselines' configuration ends where our paper-setting PPO2
   does, far above both published columns (baselines' learned std starts at 1 and stays wide). Hopper: PPN's
   network; PPO2 on it (the shared encoder with its unit-length features, one trunk for policy and value) ends
-  about where the paper's settings end, at the edge of significance with its 5 seeds. Swimmer: the env layout,
-  likely; the same 2048 samples per iteration as 8 envs x 256 steps end ahead of 64 x 32 in mean, at the edge
-  of significance with 5 seeds, where the other rungs, the solver's included, are level. Walker2d: no single rung beyond noise at 5 seeds (the std schedule is ahead in
+  about where the paper's settings end, at the edge of significance with its 5 seeds. Swimmer: the env layout;
+  the same 2048 samples per iteration as 8 envs x 256 steps end significantly above 64 x 32 (15 seeds), where
+  the other rungs, the solver's included, are level. Walker2d: no single rung beyond noise at 5 seeds (the std schedule is ahead in
   mean), while all the paper's settings together end lower. The value loss (Huber against squared), the
   initialisation, and our GAE at time limits with batch-wide advantage standardisation move no task beyond
   noise.
 claim: |
   Each PPN run on Gymnasium's tasks against the strongest PPO2 found for its task: baselines' configuration,
   unless a rung of the ladder or the paper's settings beats it at p < 0.05 (on halfcheetah the std schedule
-  does). Ant and humanoid have no calibration run, so their PPO2 is the paper's settings'. PPN at the paper's
-  settings is the Gymnasium baseline's run; on hopper PPN also trained in baselines' configuration on PPN's
-  network (the calibration sweep's PPN runs). p: Welch's test; ahead or behind at p < 0.05, level otherwise.
+  does, on swimmer the 8 x 256 layout). Ant and humanoid have no calibration run, so their PPO2 is the paper's
+  settings'. PPN at the paper's settings is the Gymnasium baseline's run; on hopper PPN also trained in
+  baselines' configuration on PPN's network (the calibration sweep's PPN runs). p: Welch's test; ahead or
+  behind at p < 0.05, level otherwise.
 claim_after: |
   Against a calibrated PPO2 the paper's headline, PPN level with or ahead of PPO2, does not survive on the
   locomotion tasks whose PPO2 the paper's settings held back: PPN is behind on hopper (both depths, in both
-  settings) and on walker2d (both depths), behind at d=1 and level at d=2 on swimmer, and level on halfcheetah.
-  It stays ahead on inverted_double_pendulum (PPN's 5 seeds against 15 of PPO2) and level on inverted_pendulum,
-  and on ant and humanoid, which have no calibrated baseline yet, it is level with the paper-setting PPO2. On
-  hopper, PPN on the calibrated settings ends below PPO2 on the same network in mean (the ladder's PPN-network
-  row), so the transition model does not make up for the network it needs. Walker2d's, halfcheetah's and swimmer's PPN on the calibrated settings, and
-  a calibrated PPO2 for ant and humanoid, are not trained yet.
+  settings), on walker2d and on swimmer (both depths), and level on halfcheetah. It stays ahead on
+  inverted_double_pendulum (PPN's 5 seeds against 15 of PPO2) and level on inverted_pendulum, and on ant and
+  humanoid, which have no calibrated baseline yet, it is level with the paper-setting PPO2. On hopper, PPN on
+  the calibrated settings ends below PPO2 on the same network in mean (the ladder's PPN-network row), so the
+  transition model does not make up for the network it needs. Walker2d's, halfcheetah's and swimmer's PPN on
+  the calibrated settings, and a calibrated PPO2 for ant and humanoid, are not trained yet.
 experiments:
   baseline:
     title: "The baseline comparison: PPO2, PPN d=1, PPN d=2"
@@ -436,7 +437,7 @@ experiments:
       same versions and brax 0.14.2. gym/InvertedPendulum-v4 and
       gym/InvertedDoublePendulum-v4: CPU (2 cores) with jax 0.10.2, mujoco and mujoco-mjx 4.2.0 and gymnasium
       1.4.0, one program each (15 agents), as were swimmer on Gymnasium's own solver settings (5 agents) and in
-      the 8 x 256 layout (seeds 0-2, then seeds 3-4 as a second part of the run).
+      the 8 x 256 layout (seeds 0-2, 3-4 and 5-14, as three parts of one run).
   cleanrl:
     title: "CleanRL's own PPO on Gymnasium's CPU swimmer"
     question: |

@@ -37,3 +37,4 @@ runs:
   - {task: "gym/Hopper-v4:newton4", num_envs: 1, unroll_length: 2048, seeds: 5}
   - {task: "gym/Swimmer-v4:newton4", num_envs: 8, unroll_length: 256, seeds: 3}
   - {task: "gym/Swimmer-v4:newton4", num_envs: 8, unroll_length: 256, seeds: 2, seed: 3}
+  - {task: "gym/Swimmer-v4:newton4", num_envs: 8, unroll_length: 256, seeds: 10, seed: 5}
