@@ -15,9 +15,9 @@ from typing import Any
 import numpy as np
 
 from ppn_jax import tasks
-from ppn_jax.config import Config, to_dict
+from ppn_jax.config import Config, save_yaml, to_dict
 from ppn_jax.files import write_atomically
-from ppn_jax.rundir import RunDirError
+from ppn_jax.rundir import CONFIG_FILE, RunDirError
 
 CURVE_FILE = "learning_curve.png"
 
@@ -299,3 +299,44 @@ class Progress:
     def close(self) -> None:
         if self.enabled and self.tty:
             sys.stderr.write("\n")
+
+
+EVALUATIONS_FILE = "evaluations.jsonl"
+BEST_DIR = "best"
+
+
+class Evaluations:
+    """A run's evaluations during training (`eval_every`): one row each in evaluations.jsonl, and the state of the
+    best mean return so far in best/, a run directory of its own (config.yaml, one checkpoint)."""
+
+    def __init__(self, config: Config, run_dir: str, primary: bool = True):
+        self.config, self.run_dir, self.path = config, run_dir, os.path.join(run_dir, EVALUATIONS_FILE)
+        self.primary = primary  # the process that writes the files (all of them save the checkpoint)
+        rows = read_metrics(self.path) if os.path.exists(self.path) else []
+        self.best = max((row["eval_mean_return"] for row in rows), default=-np.inf)
+        self.saver = None
+
+    def record(self, iteration: int, result: dict, state, meta: dict) -> bool:
+        """Log one evaluation (`evaluate_final`'s result) of the state at `iteration`; keep the state in best/ if
+        its mean return beats every earlier one. Returns whether it did."""
+        row = {"iteration": iteration, "env_steps": iteration * self.config.batch_size,
+               **{k: result[k] for k in ("eval_mean_return", "eval_std_return", "eval_return_by_seed")}}
+        if self.primary:
+            with open(self.path, "a") as f:
+                f.write(json.dumps(strict(row), allow_nan=False) + "\n")
+        if not result["eval_mean_return"] > self.best:
+            return False
+        self.best = result["eval_mean_return"]
+        best_dir = os.path.join(self.run_dir, BEST_DIR)
+        if self.saver is None:
+            from ppn_jax.checkpoint import Saver  # checkpoint loads orbax: only runs that evaluate need it here
+
+            self.saver = Saver(best_dir, 1)
+            if self.primary:
+                save_yaml(self.config, os.path.join(best_dir, CONFIG_FILE))
+        self.saver.save(iteration, state, meta)
+        return True
+
+    def close(self) -> None:
+        if self.saver is not None:
+            self.saver.close()

@@ -8,7 +8,6 @@ parameter becomes non-finite (nothing is saved, the last good checkpoint stays, 
 from __future__ import annotations
 
 import concurrent.futures
-import json
 import os
 import signal
 import sys
@@ -125,44 +124,6 @@ def _on_host(tree):
     return jax.tree.map(lambda x: np.asarray(x) if _held_here(x) else x, tree)
 
 
-EVALUATIONS_FILE = "evaluations.jsonl"
-BEST_DIR = "best"
-
-
-class _Evaluations:
-    """A run's evaluations during training (`eval_every`): one row each in evaluations.jsonl, and the state of the
-    best mean return so far in best/, a run directory of its own (config.yaml, one checkpoint)."""
-
-    def __init__(self, config: Config, run_dir: str):
-        self.config, self.path, self.best_dir = config, os.path.join(run_dir, EVALUATIONS_FILE), None
-        rows = runlog.read_metrics(self.path) if os.path.exists(self.path) else []
-        self.best = max((row["eval_mean_return"] for row in rows), default=-np.inf)
-        self.run_dir, self.saver = run_dir, None
-
-    def record(self, iteration: int, result: dict, state, meta: dict) -> bool:
-        """Log one evaluation (`evaluate_final`'s result) of the state at `iteration`; keep the state in best/ if
-        its mean return beats every earlier one. Returns whether it did."""
-        row = {"iteration": iteration, "env_steps": iteration * self.config.batch_size,
-               **{k: result[k] for k in ("eval_mean_return", "eval_std_return", "eval_return_by_seed")}}
-        if jax.process_index() == 0:
-            with open(self.path, "a") as f:
-                f.write(json.dumps(runlog.strict(row), allow_nan=False) + "\n")
-        if not result["eval_mean_return"] > self.best:
-            return False
-        self.best = result["eval_mean_return"]
-        best_dir = os.path.join(self.run_dir, BEST_DIR)
-        if self.saver is None:
-            self.saver = checkpoint.Saver(best_dir, 1)
-            if jax.process_index() == 0:
-                save_yaml(self.config, os.path.join(best_dir, rundir.CONFIG_FILE))
-        self.saver.save(iteration, state, meta)
-        return True
-
-    def close(self) -> None:
-        if self.saver is not None:
-            self.saver.close()
-
-
 class _Member:
     """One run of a (possibly shared) program: its agents are `agents` of the stacked agent axis."""
 
@@ -171,7 +132,8 @@ class _Member:
         self.saver = checkpoint.Saver(run_dir, config.keep_checkpoints)
         self.writer = runlog.MetricsWriter(run_dir, config, primary=jax.process_index() == 0)
         self.rows = runlog.read_metrics(self.writer.path) if os.path.exists(self.writer.path) else []
-        self.evaluations = _Evaluations(config, run_dir) if config.eval_every else None
+        self.evaluations = (runlog.Evaluations(config, run_dir, primary=jax.process_index() == 0)
+                            if config.eval_every else None)
 
     def take(self, tree):
         """This run's part of a stacked tree (leaves [agents, ...]); pass the tree through `_on_host` first, once
@@ -330,7 +292,7 @@ def _prepare_dirs(configs: list[Config], resume_dirs: list[str | None], dirs: li
         with rundir.writing(f"the run directory {run_dir}"):
             if resume_dir is not None:
                 runlog.truncate_metrics(run_dir, iteration)
-                runlog.truncate_metrics(run_dir, iteration, EVALUATIONS_FILE)
+                runlog.truncate_metrics(run_dir, iteration, runlog.EVALUATIONS_FILE)
                 _say(f"resuming {run_dir} at iteration {iteration}")
             save_yaml(config, os.path.join(run_dir, rundir.CONFIG_FILE))
     distributed.barrier("run directories prepared")
@@ -474,7 +436,7 @@ def _train(trainer: Trainer, configs: list[Config], run_dirs: list[str], layout,
                                               checkpoint.describe(m.config, *sizes, iteration))
                 _say(f"evaluation at iteration {iteration}: return {result['eval_mean_return']:.2f} +- "
                      f"{result['eval_std_return']:.2f} over {m.config.seeds} seed{'s' * (m.config.seeds > 1)}"
-                     + (f", the best so far (kept in {os.path.join(m.run_dir, BEST_DIR)})" if better else ""))
+                     + (f", the best so far (kept in {os.path.join(m.run_dir, runlog.BEST_DIR)})" if better else ""))
 
     def interrupted(iteration: int) -> RunInterrupted:
         return RunInterrupted(stop.signal_name, iteration, [m.run_dir for m in members])

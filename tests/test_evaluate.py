@@ -138,7 +138,8 @@ def test_evaluations_during_training_keep_the_best_checkpoint_as_a_run_directory
 
     from ppn_jax import Config, load_policy
     from ppn_jax.policy import load_agents
-    from ppn_jax.runner import EVALUATIONS_FILE, train_runs
+    from ppn_jax.runlog import EVALUATIONS_FILE
+    from ppn_jax.runner import train_runs
 
     config = Config(task="toy_balance", algo="ppo2", num_envs=8, num_minibatches=2, unroll_length=16,
                     total_steps=8 * 16 * 6, iterations_per_chunk=1, checkpoint_every=2, eval_every=2, seeds=2,
