@@ -24,7 +24,7 @@ import numpy as np
 import orbax.checkpoint as ocp
 
 from ppn_jax import parallel, quiet
-from ppn_jax.config import FIELDS, Config, from_dict, to_dict
+from ppn_jax.config import FIELDS, Config, from_dict, resolve, to_dict
 from ppn_jax.rundir import RESUMABLE_FIELDS, RunDirError, describe_os_error
 
 quiet.install()
@@ -303,7 +303,8 @@ def check_compatible(meta: dict[str, Any], config: Config, run_dir: str, obs_siz
                 f"{name}={want!r}."
             )
     # The checkpoint's own record, not config.yaml (which a hand edit may have changed), says what was trained.
-    saved = from_dict({k: v for k, v in meta.get("config", {}).items() if k in FIELDS})
+    saved = resolve(from_dict({k: v for k, v in meta.get("config", {}).items() if k in FIELDS}))
+    config = resolve(config)
     for name in FIELDS:
         if name in RESUMABLE_FIELDS or name in ("run_dir", "run_name") or getattr(saved, name) == getattr(config, name):
             continue

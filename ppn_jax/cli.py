@@ -166,10 +166,10 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     from ppn_jax.distributed import is_primary, lost_peer, start
 
-    if where is not None:  # gloo prints from native code to stdout: that goes to stderr, the JSON line stays
-        sys.stdout.flush()
-        sys.stdout = os.fdopen(os.dup(1), "w", buffering=1)
-        os.dup2(2, 1)
+    if where is not None:  # gloo prints from native code to stdout; stdout carries only the JSON line
+        from ppn_jax.quiet import native_stdout_to_stderr
+
+        native_stdout_to_stderr()
     start(where)  # before anything asks JAX for its devices
     from ppn_jax.checkpoint import CheckpointError, quiet_logs
     from ppn_jax.parallel import gpu_unused
@@ -188,7 +188,7 @@ def main(argv: list[str] | None = None) -> int:
     if unused:
         print(f"warning: {unused}", file=sys.stderr)
     steps = config.num_iterations * config.batch_size
-    if steps != config.total_steps:
+    if steps != config.total_steps and is_primary():
         print(f"total_steps={config.total_steps} rounded up to {steps:,} env steps per agent: whole chunks of "
               f"iterations_per_chunk={config.iterations_per_chunk} iterations of num_envs x unroll_length = "
               f"{config.batch_size} steps.", file=sys.stderr)
@@ -235,7 +235,8 @@ def closing_lines(config: Config, summary: dict) -> str:
         replay = "          # evaluate the policy again"
     lines += [f"learning curve: {os.path.join(run, CURVE_FILE)}", "next:",
               f"  python -m ppn_jax.evaluate {run}{replay}",
-              f"  python train.py --resume {run} --total_steps {2 * config.total_steps}   # train it further"]
+              f"  python train.py --resume {run} --total_steps {2 * config.num_iterations * config.batch_size}"
+              "   # train it further"]
     if config.tensorboard:
         viewer = "" if shutil.which("tensorboard") else "   # the viewer: pip install 'ppn_jax[tensorboard]'"
         lines.append(f"  tensorboard --logdir {os.path.join(run, 'tensorboard')}{viewer}")

@@ -464,9 +464,14 @@ def fields_markdown() -> str:
     return "\n".join(rows)
 
 
+def resolve(config: Config) -> Config:
+    """The config with the default that hangs on another field written out: PPN's depth (PPO2 takes none)."""
+    return config.replace(depth=PPN_DEFAULT_DEPTH) if config.algo == "ppn" and config.depth is None else config
+
+
 def save_yaml(config: Config, path: str) -> None:
-    """Write the config whole or not at all (`files.write_atomically`)."""
-    write_atomically(path, yaml.safe_dump(to_dict(config), sort_keys=False))
+    """Write the config, resolved, whole or not at all (`files.write_atomically`)."""
+    write_atomically(path, yaml.safe_dump(to_dict(resolve(config)), sort_keys=False))
 
 
 # Fields that act only on depths >= 1 or on the reward head, which PPO2 does not have.
@@ -500,7 +505,7 @@ def _unit_interval(config: Config, name: str) -> None:
 
 
 def validate(config: Config, own_env: bool = False) -> Config:
-    """Check every field; return the config unchanged or raise ConfigError with one sentence. own_env: the run
+    """Check every field; return the config `resolve`d or raise ConfigError with one sentence. own_env: the run
     trains an environment object of its own, and `task` is only its label."""
     tasks.check_name(config.task, own_env)
     for name, f in FIELDS.items():
@@ -583,4 +588,4 @@ def validate(config: Config, own_env: bool = False) -> Config:
             f"depth (d_pi={d_pi}, d_v={d_v}, d_r={d_r}) is not accepted with unroll_length={config.unroll_length}; "
             "the depth rollout needs max(d_pi, d_v + 1, d_r) <= unroll_length.",
         )
-    return config
+    return resolve(config)

@@ -10,7 +10,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from ppn_jax import envs
+from ppn_jax import envs, quiet
 from ppn_jax.networks import Network, act
 
 
@@ -81,4 +81,5 @@ def render_mp4(env, states, length: int, path: str, width: int = 480, height: in
             frames.append(renderer.render())
     finally:
         renderer.close()
-    imageio.mimwrite(path, frames, fps=max(1, round(1.0 / float(env.dt))), macro_block_size=8)
+    with quiet.subprocess_fork():  # imageio's ffmpeg
+        imageio.mimwrite(path, frames, fps=max(1, round(1.0 / float(env.dt))), macro_block_size=8)

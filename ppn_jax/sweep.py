@@ -46,6 +46,7 @@ from ppn_jax.config import (
     LAYOUT_FIELDS,
     OPTION_MARKS,
     PPN_DEFAULT_ALPHA_R,
+    PPN_DEFAULT_DEPTH,
     PRESETS,
     Config,
     ConfigError,
@@ -247,6 +248,8 @@ def check_finished(spec: dict[str, Any], config: Config) -> None:
         raise ConfigError(f"sweep {spec['name']}: result file {path} cannot be read ({e}).") from None
     if trained is None:
         return
+    if trained.get("algo") == "ppn" and trained.get("depth") is None:  # recorded before depth was resolved
+        trained = {**trained, "depth": PPN_DEFAULT_DEPTH}
     for name, value in to_dict(config).items():
         if name in UNCOMPARED_FIELDS or name not in trained or trained[name] == value:
             continue

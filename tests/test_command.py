@@ -73,6 +73,7 @@ def test_evaluate_with_render_writes_html_and_mp4(pendulum_run):
     result = subprocess.run([sys.executable, "-m", "ppn_jax.evaluate", str(run), "--deterministic", "--render"],
                             capture_output=True, text=True, timeout=900, cwd=ROOT)
     assert result.returncode == 0, result.stderr[-3000:]
+    assert "fork" not in result.stderr  # JAX's fork warning at imageio's ffmpeg start is held back
     report = json.loads((run / "eval_mpc_d2_deterministic.json").read_text())
     assert report["task"] == "inverted_pendulum"
     assert {k: len(v) for k, v in report["returns_by_seed"].items()} == {"5": 10, "6": 10}
@@ -96,3 +97,12 @@ def test_the_tensorboard_hint_says_how_to_get_the_viewer_where_it_is_missing(mon
         cli.closing_lines(config, summary)
     monkeypatch.setattr(shutil, "which", lambda name: "/usr/bin/" + name)
     assert cli.closing_lines(config, summary).endswith("tensorboard --logdir runs/r/tensorboard")
+
+
+def test_the_train_further_hint_doubles_the_steps_the_run_trained_not_the_ones_asked_for():
+    from ppn_jax import Config, cli
+
+    config = Config(task="toy_balance", total_steps=8192, num_envs=64, unroll_length=32, iterations_per_chunk=10)
+    assert config.num_iterations * config.batch_size == 20480  # rounded up to one whole chunk
+    hint = cli.closing_lines(config, {"run_dir": "runs/r", "mean_return": 1.0, "std_return": 0.0})
+    assert "python train.py --resume runs/r --total_steps 40960" in hint  # longer than the run, so it is taken

@@ -164,3 +164,19 @@ def test_objective_ablations_are_validated(changes, message):
     with pytest.raises(cfg.ConfigError, match=re.escape(message)):
         cfg.validate(cfg.Config(**changes))
     cfg.validate(cfg.Config(algo="ppo2", project_states=False))  # the projection is PPO2's encoder's too
+
+
+def test_config_yaml_holds_ppn_default_depth_and_older_records_without_it_still_resume(tmp_path):
+    import yaml
+
+    from ppn_jax import checkpoint
+    from ppn_jax.config import Config, load_yaml, resolve, save_yaml, to_dict
+
+    save_yaml(Config(algo="ppn"), str(tmp_path / "config.yaml"))
+    assert yaml.safe_load((tmp_path / "config.yaml").read_text())["depth"] == 2
+    assert resolve(Config(algo="ppo2")).depth is None  # PPO2 takes no depth
+    older = {"config": to_dict(Config(algo="ppn")), "task": Config().task, "seeds": Config().seeds}
+    assert older["config"]["depth"] is None
+    checkpoint.check_compatible(older, load_yaml(str(tmp_path / "config.yaml")), "run")  # depth 2 is its default
+    with pytest.raises(checkpoint.CheckpointError, match="depth=1"):
+        checkpoint.check_compatible(older, Config(algo="ppn", depth=1), "run")

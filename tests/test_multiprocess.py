@@ -88,8 +88,9 @@ def test_two_processes_match_one_write_once_and_resume_in_one(reference, tmp_pat
     wait_for_rows(run)
     for proc in procs:
         proc.send_signal(signal.SIGTERM)
-    (_, err0), (out1, _) = finish(procs[0]), finish(procs[1])
+    (_, err0), (out1, err1) = finish(procs[0]), finish(procs[1])
     assert "Resume with" in err0 and out1 == ""
+    assert "[Gloo]" not in err0 + err1  # gloo's connection lines are held back
     stopped_at = checkpoint.saved_iterations(run)[-1]
     assert 0 < stopped_at < 8
     for dirpath, _, files in os.walk(run):
