@@ -147,6 +147,15 @@ goals:
         2-core CPU the same read takes about a second (lever 6), so what holds the goal is loading a large GPU
         executable, not compiling anything: only a smaller training program would load faster.
 runs:
+  kernels-NVIDIA_H200-ant-ppn-d2.json: |
+    `python bench/kernels.py --task ant --algo ppn --depth 2 --seeds 15 --out bench/results` on one NVIDIA H200
+    (mujoco-mjx 3.17.0, brax 0.14.2). The rollout step's inner loop of 5 is the env step's five physics substeps
+    (brax's `n_frames`), 1,040 of its 1,275 kernels: the 32 rollout steps are 40,800 of the iteration's 72,298
+    kernels and the 10 epochs of the update 31,070, so the simulator, not the update, holds most of them. The
+    minibatch step's 96 are the encoder, the transition twice and the three heads, forward and backward, the
+    global-norm clip and Adam.
+  kernels-NVIDIA_H200-ant-ppo2.json: |
+    The same for PPO2 on the same card: the rollout is the same 40,800 kernels, the minibatch step 48.
   kernels-cpu-ant-ppn-d2.json: |
     `python bench/kernels.py --task ant --algo ppn --depth 2 --seeds 15 --out bench/results` on a 2-core CPU
     (mujoco-mjx 4.2.0). XLA's CPU backend fuses otherwise than the GPU's (its `ynn_fusion`s are its matrix

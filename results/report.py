@@ -280,6 +280,29 @@ def claim_table(results: list[dict[str, Any]]) -> list[str]:
     return out + [""] if len(out) > 2 else []
 
 
+def same_network_table(results: list[dict[str, Any]]) -> list[str]:
+    """Per task: PPN in baselines' configuration on PPN's network against PPO2 in the same configuration on the same
+    network (same layout, same program), so that the transition model's effect stands apart from the network's."""
+    out = ["| task | PPN | seeds | return | PPO2, same settings and network | seeds | return | p | PPN is |",
+           "| --- | --- | ---: | ---: | --- | ---: | ---: | ---: | --- |"]
+    ppns = [r for r in results if r["experiment"] == CALIBRATION_EXPERIMENT and r["algo"] == "ppn"]
+    for r in sorted(ppns, key=lambda r: (GYM_PAPER_TASKS.get(r["task"].split(":")[0], r["task"]), r["depth"])):
+        same = [o for o in results if o["experiment"] == CALIBRATION_EXPERIMENT and o["algo"] == "ppo2"
+                and o["task"] == r["task"] and o.get("network") == r.get("network") and _layout(o) == _layout(r)
+                and (o.get("options") or {}) == (r.get("options") or {})]
+        if not same:
+            continue
+        ppo2 = max(same, key=lambda o: o["seeds"])
+        p = analysis.welch_p(_returns(r), _returns(ppo2))
+        ahead = analysis.stats(r["final_return_by_seed"])[0] > analysis.stats(ppo2["final_return_by_seed"])[0]
+        verdict = "level" if p is None or p >= 0.05 else ("ahead" if ahead else "behind")
+        out.append(f"| {GYM_PAPER_TASKS.get(r['task'].split(':')[0], r['task'])} | d={r['depth']} | {r['seeds']} | "
+                   f"{analysis.pm(*analysis.stats(r['final_return_by_seed']))} | {_ppo2_label(ppo2)} | "
+                   f"{ppo2['seeds']} | {analysis.pm(*analysis.stats(ppo2['final_return_by_seed']))} | {_p(p)} | "
+                   f"{verdict} |")
+    return out + [""] if len(out) > 2 else []
+
+
 def _text(block: str | None) -> list[str]:
     return [block.strip(), ""] if block else []
 
@@ -312,6 +335,10 @@ def write_report(results: list[dict[str, Any]], results_dir: str, path: str) -> 
         out += ladder_table(results) + _text(notes.get("ladder_after"))
         out += ["### The paper's claim against the strongest PPO2", ""] + _text(notes.get("claim"))
         out += claim_table(results) + _text(notes.get("claim_after"))
+        table = same_network_table(results)
+        if table:
+            out += ["### PPN against PPO2 on the same network", ""] + _text(notes.get("same_network")) + table
+            out += _text(notes.get("same_network_after"))
     for name in order:
         section = dict(sections.get(name) or {})
         if section.get("commands"):

@@ -89,28 +89,36 @@ ladder_after: |
   schedule in place of a learned log-std, PPO2 in baselines' configuration ends where our paper-setting PPO2
   does, far above both published columns (baselines' learned std starts at 1 and stays wide). Hopper: PPN's
   network; PPO2 on it (the shared encoder with its unit-length features, one trunk for policy and value) ends
-  about where the paper's settings end, at the edge of significance with its 5 seeds. Swimmer: the env layout;
-  the same 2048 samples per iteration as 8 envs x 256 steps end significantly above 64 x 32 (15 seeds), where
-  the other rungs, the solver's included, are level. Walker2d: no single rung beyond noise at 5 seeds (the std schedule is ahead in
-  mean), while all the paper's settings together end lower. The value loss (Huber against squared), the
-  initialisation, and our GAE at time limits with batch-wide advantage standardisation move no task beyond
-  noise.
+  about where the paper's settings end, at the edge of significance with its 5 seeds. PPN's network lowers the
+  mean on all four tasks (walker2d and swimmer near the edge of significance, halfcheetah within noise). Swimmer:
+  the env layout; the same 2048 samples per iteration as 8 envs x 256 steps end significantly above 64 x 32 (15
+  seeds), where the other rungs, the solver's included, are level. Walker2d: no single rung beyond noise at 5
+  seeds (the std schedule is ahead in mean, PPN's network behind), while all the paper's settings together end
+  lower. The value loss (Huber against squared), the initialisation, and our GAE at time limits with batch-wide
+  advantage standardisation move no task beyond noise.
 claim: |
   Each PPN run on Gymnasium's tasks against the strongest PPO2 found for its task: baselines' configuration,
   unless a rung of the ladder or the paper's settings beats it at p < 0.05 (on halfcheetah the std schedule
   does, on swimmer the 8 x 256 layout). Ant and humanoid have no calibration run, so their PPO2 is the paper's
-  settings'. PPN at the paper's settings is the Gymnasium baseline's run; on hopper PPN also trained in
-  baselines' configuration on PPN's network (the calibration sweep's PPN runs). p: Welch's test; ahead or
-  behind at p < 0.05, level otherwise.
+  settings'. PPN at the paper's settings is the Gymnasium baseline's run; on hopper, walker2d, halfcheetah and
+  swimmer PPN also trained in baselines' configuration on PPN's network (the calibration sweep's PPN runs). p:
+  Welch's test; ahead or behind at p < 0.05, level otherwise.
 claim_after: |
   Against a calibrated PPO2 the paper's headline, PPN level with or ahead of PPO2, does not survive on the
-  locomotion tasks whose PPO2 the paper's settings held back: PPN is behind on hopper (both depths, in both
-  settings), on walker2d and on swimmer (both depths), and level on halfcheetah. It stays ahead on
-  inverted_double_pendulum (PPN's 5 seeds against 15 of PPO2) and level on inverted_pendulum, and on ant and
-  humanoid, which have no calibrated baseline yet, it is level with the paper-setting PPO2. On hopper, PPN on
-  the calibrated settings ends below PPO2 on the same network in mean (the ladder's PPN-network row), so the
-  transition model does not make up for the network it needs. Walker2d's, halfcheetah's and swimmer's PPN on
-  the calibrated settings, and a calibrated PPO2 for ant and humanoid, are not trained yet.
+  locomotion tasks whose PPO2 the paper's settings held back: PPN is behind on hopper, walker2d and swimmer at
+  both depths and in both settings, and on halfcheetah level in the paper's settings and behind in baselines'
+  configuration. It stays ahead on inverted_double_pendulum (PPN's 5 seeds against 15 of PPO2) and level on
+  inverted_pendulum, and on ant and humanoid, which have no calibrated baseline, it is level with the
+  paper-setting PPO2.
+same_network: |
+  PPN needs PPN's network (a shared encoder feeding the transition), and the ladder shows that network costs PPO2
+  return. So each PPN run in baselines' configuration is set here against PPO2 in the same configuration on the
+  same network, trained in the same program: the difference is the transition model and its losses alone.
+same_network_after: |
+  On the same network and settings PPN is level with PPO2 on all four tasks at both depths (PPO2 with 5 seeds);
+  its mean is lower on hopper, walker2d and halfcheetah and about equal on swimmer. Most of PPN's gap to the
+  strongest PPO2 is the network it needs, which costs PPO2 about as much, and the transition model does not win
+  it back.
 experiments:
   baseline:
     title: "The baseline comparison: PPO2, PPN d=1, PPN d=2"

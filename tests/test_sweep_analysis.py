@@ -441,6 +441,21 @@ def test_the_claim_is_tested_against_the_strongest_ppo2():
     assert report.strongest_ppo2([*results, better], task) is better
 
 
+def test_ppn_is_set_against_ppo2_on_its_own_network_and_settings():
+    """Each calibration PPN run meets the PPO2 run of its task, network, layout and options, not baselines'
+    configuration on baselines' network."""
+    task = "gym/Walker2d-v4:newton4"
+    same, ppn = [2000.0, 2200.0, 1800.0], [1500.0, 1700.0, 1600.0]
+    results = [_calibration_run(task, "ppo2", [3000.0, 3100.0, 2900.0]),
+               _calibration_run(task, "ppo2", same, network="ppn"),
+               _calibration_run(task, "ppn", ppn, depth=2, network="ppn"),
+               _calibration_run(task, "ppn", ppn, experiment="gym_baseline", depth=2, network="ppn")]
+    table = report.same_network_table(results)
+    p = stats.ttest_ind(ppn, same, equal_var=False).pvalue
+    assert table[2:] == [f"| walker2d | d=2 | 3 | 1600.0 +- 81.6 | baselines' configuration (64 x 32) with ppn network "
+                         f"| 3 | 2000.0 +- 163.3 | {p:.3f} | {'behind' if p < 0.05 else 'level'} |", ""]
+
+
 def test_a_shipped_spec_trains_into_folders_of_ones_own(tmp_path, capsys):
     """--results and --runs_dir send a spec's results and run directories elsewhere, so a spec whose results are
     committed trains again instead of skipping every run."""
