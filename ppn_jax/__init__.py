@@ -35,6 +35,8 @@ _API = {
     "run_episodes": "ppn_jax.evaluate",
     "evaluate_agents": "ppn_jax.evaluate",
     "train_runs": "ppn_jax.runner",
+    "ChunkEnd": "ppn_jax.runner",
+    "RunInterrupted": "ppn_jax.errors",
     "Network": "ppn_jax.networks",
     "PPNModel": "ppn_jax.networks",
     "network_from_module": "ppn_jax.networks",

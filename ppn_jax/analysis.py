@@ -355,10 +355,11 @@ def _text(block: str | None) -> list[str]:
 
 
 def experiment_section(name: str, results: list[dict[str, Any]], all_results: list[dict[str, Any]],
-                       notes: dict[str, Any] | None = None, cdf_points: dict[str, tuple] = CDF_POINTS) -> list[str]:
+                       notes: dict[str, Any] | None = None, cdf_points: dict[str, tuple] = CDF_POINTS,
+                       figures: str = "figures") -> list[str]:
     """One experiment's markdown: its returns, the tests against its controls, CDFs, the ablation and its figure
-    (`figures/<name>.png`), with the words of `notes` (title, question, commands, machines, controls_from, pairs,
-    findings) where given."""
+    (`<figures>/<name>.png`, relative to the page), with the words of `notes` (title, question, commands, machines,
+    controls_from, pairs, findings) where given."""
     notes = notes or {}
     out = [f"## {notes.get('title', name)}", ""] + _text(notes.get("question"))
     commands = notes.get("commands") or []
@@ -373,7 +374,7 @@ def experiment_section(name: str, results: list[dict[str, Any]], all_results: li
             results, [r for r in all_results if r["experiment"] == notes["controls_from"] and not r.get("options")])
     comparison += pair_table(results, notes.get("pairs") or [])
     out += comparison + cdf_tables(results, cdf_points) + ablation_table([r for r in results if r.get("ablation")])
-    out += [f"![{name}](figures/{name}.png)", ""] + _text(notes.get("findings"))
+    out += [f"![{name}]({figures}/{name}.png)", ""] + _text(notes.get("findings"))
     return out
 
 

@@ -24,7 +24,8 @@ import numpy as np
 import orbax.checkpoint as ocp
 
 from ppn_jax import parallel, quiet
-from ppn_jax.config import FIELDS, Config, from_dict, resolve, to_dict
+from ppn_jax.config import FIELDS, Config, ConfigError, from_dict, resolve, to_dict
+from ppn_jax.errors import WriteFailed
 from ppn_jax.rundir import RESUMABLE_FIELDS, RunDirError, describe_os_error
 
 quiet.install()
@@ -347,3 +348,51 @@ def restore_state(run_dir: str, iteration: int, abstract_state):
         if a.shape != b.shape or a.dtype != b.dtype:
             raise CheckpointError(f"checkpoint {iteration} in {run_dir} does not match this run's shapes.")
     return state
+
+
+def check_resumes(configs: list[Config], resume_dirs: list[str | None]) -> None:
+    """CheckpointError for a resume whose newest checkpoint has no readable record or was made for another task
+    or seed count; found before the task's environment is built (tens of seconds for a large MJX task on a CPU)."""
+    for config, resume_dir in zip(configs, resume_dirs, strict=True):
+        if resume_dir is not None:
+            iteration = latest_iteration(resume_dir)
+            check_compatible(read_meta(resume_dir, iteration), config, resume_dir)
+
+
+def check_length(config: Config, run_dir: str, iteration: int) -> None:
+    """ConfigError for a resume whose total_steps the saved run has already reached or passed."""
+    if iteration < config.num_iterations:
+        return
+    if iteration == config.num_iterations:
+        raise ConfigError(f"{run_dir} has finished its {iteration} iterations; to train it further, resume with a "
+                          f"larger --total_steps (now {config.total_steps}).")
+    raise ConfigError(f"total_steps={config.total_steps} ({config.num_iterations} iterations) is not accepted for "
+                      f"{run_dir}, whose newest checkpoint is iteration {iteration}; a resume cannot shorten a run.")
+
+
+def write_failed(error: Exception, run_dirs: list[str]) -> WriteFailed:
+    """WriteFailed for a refused write during training, naming each run's last good checkpoint."""
+    what = str(error).rstrip(".") if isinstance(error, RunDirError) else (
+        f"could not write {describe_os_error(error)}")
+    kept = []
+    for run_dir in run_dirs:
+        try:
+            steps = saved_iterations(run_dir)
+        except Exception:  # a directory that cannot be read cannot name its checkpoints either
+            steps = []
+        kept.append(f"{run_dir}: iteration {steps[-1]}" if steps else f"{run_dir}: none")
+    return WriteFailed(f"{what}; training stopped. Last good checkpoint: {'; '.join(kept)}.")
+
+
+def non_finite(metrics, first_iteration: int, first_seed: int, run_dir: str) -> str | None:
+    """The sentence naming the first iteration and seed of a run's chunk whose loss or parameters are not finite, or
+    None where all are finite."""
+    bad = ~np.asarray(metrics.finite)  # [seeds, iterations of the chunk]
+    if not bad.any():
+        return None
+    step = int(np.argmax(bad.any(axis=0)))
+    seed_index = int(np.argmax(bad[:, step]))
+    kept = saved_iterations(run_dir)
+    return (f"{run_dir}: non-finite loss or parameters at iteration {first_iteration + step + 1}, seed "
+            f"{first_seed + seed_index}; stopped without saving"
+            + (f"; the last good checkpoint is iteration {kept[-1]}." if kept else "."))

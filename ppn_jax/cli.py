@@ -171,9 +171,10 @@ def main(argv: list[str] | None = None) -> int:
 
         native_stdout_to_stderr()
     start(where)  # before anything asks JAX for its devices
-    from ppn_jax.checkpoint import CheckpointError, quiet_logs
+    from ppn_jax.checkpoint import CheckpointError, check_resumes, quiet_logs
+    from ppn_jax.errors import NonFiniteError, OutOfMemory, RunInterrupted, WriteFailed
     from ppn_jax.parallel import gpu_unused
-    from ppn_jax.runner import NonFiniteError, OutOfMemory, RunInterrupted, WriteFailed, check_resumes, train_run
+    from ppn_jax.runner import train_run
     from ppn_jax.tasks import make_env
 
     try:

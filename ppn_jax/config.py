@@ -455,15 +455,6 @@ def to_dict(config: Config) -> dict[str, Any]:
     return dataclasses.asdict(config)
 
 
-def fields_markdown() -> str:
-    """The guide's table of every field: name, default, kind and help, one row each, from the schema itself."""
-    rows = ["| field | default | kind | meaning |", "| --- | --- | --- | --- |"]
-    defaults = Config()
-    for name, f in FIELDS.items():
-        rows.append(f"| `{name}` | `{getattr(defaults, name)!r}` | {f.metadata['kind']} | {f.metadata['help']} |")
-    return "\n".join(rows)
-
-
 def resolve(config: Config) -> Config:
     """The config with the default that hangs on another field written out: PPN's depth (PPO2 takes none)."""
     return config.replace(depth=PPN_DEFAULT_DEPTH) if config.algo == "ppn" and config.depth is None else config

@@ -15,6 +15,8 @@ checks them before JAX loads.
 from __future__ import annotations
 
 import os
+import signal
+import sys
 from typing import NamedTuple
 
 import numpy as np
@@ -77,11 +79,24 @@ def start(where: Placement | None, timeout_s: int = 300) -> None:
                                heartbeat_timeout_seconds=HEARTBEAT_TIMEOUT_S)
 
 
+def is_multiprocess() -> bool:
+    """Whether this run spans several processes."""
+    import jax
+
+    return jax.process_count() > 1
+
+
 def is_primary() -> bool:
     """Whether this process writes the run's files and prints (process 0, or the only one)."""
     import jax
 
     return jax.process_index() == 0
+
+
+def say(message: str) -> None:
+    """A line of the run's log on stderr (process 0 alone speaks for a multi-process run)."""
+    if is_primary():
+        print(message, file=sys.stderr)
 
 
 def broadcast_text(text: str) -> str:
@@ -132,3 +147,31 @@ def barrier(name: str) -> None:
         from jax.experimental import multihost_utils
 
         multihost_utils.sync_global_devices(name)
+
+
+class StopOnSignal:
+    """Turns SIGINT and SIGTERM into a flag that the chunk loop reads between chunks."""
+
+    def __init__(self):
+        self.signal_name: str | None = None
+
+    def __enter__(self):
+        self._previous = {s: signal.signal(s, self._handle) for s in (signal.SIGINT, signal.SIGTERM)}
+        return self
+
+    def _handle(self, signum, _frame):
+        self.signal_name = signal.Signals(signum).name
+        say(f"\n{self.signal_name} received: finishing the current chunk, then saving.")
+
+    def __exit__(self, *exc):
+        for s, handler in self._previous.items():
+            signal.signal(s, handler)
+
+    def agreed(self) -> bool:
+        """Whether the run stops here, one answer for every process: a signal that reaches one process only, or
+        reaches it after the others have asked, stops them all at the same iteration (their collectives and saves
+        would otherwise wait for each other)."""
+        if any_process(bool(self.signal_name)):
+            self.signal_name = self.signal_name or "another process's stop"
+            return True
+        return False

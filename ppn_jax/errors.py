@@ -1,5 +1,6 @@
-"""The error a user's input gets: one sentence, exit code 2 at the command line; and the commands' parser, which
-never guesses an option from its prefix and answers an unknown one with the closest accepted name."""
+"""The errors a user gets, each one sentence: a value not accepted (exit code 2 at the command line), and the ways a
+training run stops early; and the commands' parser, which never guesses an option from its prefix and answers an
+unknown one with the closest accepted name."""
 
 from __future__ import annotations
 
@@ -13,6 +14,40 @@ from typing import NoReturn
 class ConfigError(ValueError):
     """A configuration value (or a task, or an environment object) that is not accepted; the message is one
     sentence for the user."""
+
+
+class RunInterrupted(Exception):
+    """Stopped by a signal or a callback after saving a checkpoint; the message says how to resume."""
+
+    def __init__(self, reason: str, iteration: int, run_dirs: list[str]):
+        resume = " and ".join(f"python train.py --resume {d}" for d in run_dirs)
+        super().__init__(f"stopped by {reason} after iteration {iteration}; checkpoint saved. Resume with: {resume}")
+        self.reason, self.iteration, self.run_dirs = reason, iteration, run_dirs
+
+
+class WriteFailed(Exception):
+    """The file system refused a write during training; the message names the path and the last good checkpoint."""
+
+
+class OutOfMemory(Exception):
+    """The device had too little memory for the program (XLA's RESOURCE_EXHAUSTED), in one sentence."""
+
+    def __init__(self, error: BaseException):
+        first_line = str(error).strip().splitlines()[0][:200]
+        super().__init__(f"the device ran out of memory ({first_line}); lower num_envs, unroll_length or seeds, or "
+                         "spread the program over more devices (parallel, num_devices)")
+
+    @staticmethod
+    def matches(error: BaseException) -> bool:
+        return isinstance(error, RuntimeError) and "RESOURCE_EXHAUSTED" in str(error)
+
+
+class NonFiniteError(Exception):
+    """A loss or a parameter of the run in `run_dir` became NaN or infinite."""
+
+    def __init__(self, message: str, run_dir: str):
+        super().__init__(message)
+        self.run_dir = run_dir
 
 
 def closest(word: str, accepted: Iterable[str]) -> str:

@@ -22,6 +22,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from ppn_jax import compiling, core, distribution, envs, normalize, parallel, tasks
+from ppn_jax.config import Config
 from ppn_jax.errors import CommandParser
 from ppn_jax.networks import Network, act, observe
 from ppn_jax.program import agent_seeds
@@ -222,13 +223,57 @@ def evaluate_agents(agents, mode: str, depth: int, episodes: int, deterministic:
     }
 
 
+def evaluate_final(trainer, config: Config, state) -> dict:
+    """Deterministic mpc episodes of every seed's final policy (vmapped over seeds) of the run `config`, from its
+    agents' `evaluated_part` part of the state."""
+    results = run_seeds(trainer.env, trainer.network, **_evaluation_args(config, state))
+    per_seed = results.returns.mean(axis=1)
+    return {
+        "eval_return_by_seed": {str(config.seed + k): float(v) for k, v in enumerate(per_seed)},
+        "eval_mean_return": float(per_seed.mean()),
+        "eval_std_return": float(per_seed.std()),
+    }
+
+
+def evaluated_part(state):
+    """The part of a (stacked) state that the final evaluation reads."""
+    return state.replace(opt_state=None, return_stats=None, rollout=None, key=None, iteration=None)
+
+
+def _evaluation_args(config: Config, state) -> dict:
+    """`evaluate.run_seeds`' arguments for the final evaluation of the run `config` from its agents' `evaluated_part`
+    state, copied to the host where this process holds it whole (so that the log-std is read there, compiling no
+    small program); a state spread over processes keeps its global arrays."""
+    from ppn_jax.trainer import current_log_std
+
+    state = parallel.on_host(state)
+    xp = np if parallel.held_here(state.env_steps) else jnp
+    return {"params": state.params["net"], "obs_stats": state.obs_stats if config.normalize_observations else None,
+            "log_std": current_log_std(state, xp)[1], "obs_clip": state.hparams.obs_clip,
+            "seeds": agent_seeds(config.seed + 10_000, config.seeds), "num_episodes": config.eval_episodes,
+            "episode_length": config.episode_length, "deterministic": True}
+
+
+def compile_final_evaluations(pool: concurrent.futures.Executor, trainer, members: list, state) -> None:
+    """Begin the final evaluations' programs (`evaluate.compile_seeds_beside`) while training runs, for stand-ins
+    of the runs' final states: arrays of ones of the shapes and dtypes of `state`'s evaluated part, taken and
+    copied as `_train` takes the final state, so that the evaluation finds them under its own arguments."""
+    part = evaluated_part(state)
+    if not all(parallel.held_here(x) for x in jax.tree.leaves(part)):
+        return  # spread over processes: compiled by every process at the end, as the evaluation's collectives need
+    stand_in = jax.tree.map(lambda x: np.ones(x.shape, x.dtype), part)  # ones: the log-std schedule divides by one
+    for m in members:
+        if m.config.eval_episodes:
+            compile_seeds_beside(pool, trainer.env, trainer.network, **_evaluation_args(m.config, m.take(stand_in)))
+
+
 def main(argv: list[str] | None = None) -> int:
     """`python -m ppn_jax.evaluate RUN_DIR [--episodes N] [--mode M] [--depth d] [--deterministic] [--render]`."""
     import json
     import sys
 
     from ppn_jax.checkpoint import CheckpointError, quiet_logs
-    from ppn_jax.config import Config, ConfigError
+    from ppn_jax.config import ConfigError
     from ppn_jax.policy import load_agents
     from ppn_jax.render import can_render_html, episode_states, render_html, render_mp4
     from ppn_jax.rundir import describe_os_error

@@ -139,3 +139,27 @@ def to_host(tree):
     if jax.process_count() == 1:
         return jax.device_get(tree)
     return multihost_utils.process_allgather(tree, tiled=True)
+
+
+def stack_on_host(trees):
+    """The trees' leaves joined on their agent axis, through host memory: joining device arrays op by op would
+    compile a small program per leaf shape (a hundred or more for an MJX state)."""
+    return trees[0] if len(trees) == 1 else jax.tree.map(lambda *xs: np.concatenate([np.asarray(x) for x in xs]),
+                                                         *trees)
+
+
+def held_here(x) -> bool:
+    """Whether this process holds all of `x` (numpy, or a jax array on this process's devices only)."""
+    return getattr(x, "is_fully_addressable", True)
+
+
+def on_host(tree):
+    """The tree's leaves that this process holds whole, as numpy (one copy, for several runs to slice); leaves
+    spread over processes stay as they are."""
+    return jax.tree.map(lambda x: np.asarray(x) if held_here(x) else x, tree)
+
+
+def stacked_shape(tree, num_agents: int):
+    """ShapeDtypeStructs of a stacked state (leaves [agents, ...]) with `num_agents` agents."""
+    return jax.tree.map(lambda x: jax.ShapeDtypeStruct((num_agents,) + tuple(x.shape[1:]), x.dtype,
+                                                       weak_type=getattr(x, "weak_type", False)), tree)

@@ -10,6 +10,7 @@ from __future__ import annotations
 import typing
 from typing import Any
 
+import jax
 import numpy as np
 
 from ppn_jax.config import FIELDS, Config, ConfigError, field_kind
@@ -142,3 +143,18 @@ def check_shareable(configs: typing.Sequence[Config]) -> None:
             if value != want:
                 raise ConfigError(f"{name}={value!r} differs from {want!r}: runs in one program may differ only "
                                   f"in traced, variant and host fields, and agree on {' and '.join(LOOP_FIELDS)}.")
+
+
+def init_program(trainer):
+    """The trainer's init over agents, from their seeds ([N] uint32, `agent_seeds`) and hyperparameters."""
+    def init(seed, hp):
+        return trainer.init(jax.random.PRNGKey(seed), hp)
+
+    return jax.vmap(init)
+
+
+def init_args(configs: list[Config]):
+    """The init program's arguments for the agents of `configs`, in order: numpy arrays made on the host."""
+    seeds = np.concatenate([agent_seeds(c.seed, c.seeds) for c in configs])
+    per_run = [jax.tree.map(lambda x, n=c.seeds: np.broadcast_to(x, (n,) + x.shape), hyperparams(c)) for c in configs]
+    return seeds, jax.tree.map(lambda *xs: np.concatenate(xs), *per_run)

@@ -201,6 +201,44 @@ def claim_unique(path: str) -> Lock:
     raise RunDirError(f"cannot create run directory {path}: 10,000 runs of that name exist already.")
 
 
+def claim_runs(requests: list[tuple[str, str]]) -> list[Lock]:
+    """Lock every run's directory for this process, each request a (path, mode): "unique" (a default name, made
+    unique even within one second), or a `claim` mode. On failure the locks taken are given up and nothing is left
+    behind.
+
+    In a multi-process run process 0 claims the directories and tells the others their paths (or its error), so
+    that every process trains into the same directories and only one holds them."""
+    from ppn_jax import distributed
+
+    if not distributed.is_multiprocess():
+        return _claim_here(requests)
+    if distributed.is_primary():
+        try:
+            locks = _claim_here(requests)
+            answer = "\0".join(["ok", *(lock.path for lock in locks)])
+        except RunDirError as e:
+            answer = f"error\0{e}"
+        shared = distributed.broadcast_text(answer)
+    else:
+        shared = distributed.broadcast_text("")
+    status, *rest = shared.split("\0")
+    if status == "error":
+        raise RunDirError(rest[0])
+    return locks if distributed.is_primary() else [Lock.held_elsewhere(path) for path in rest]
+
+
+def _claim_here(requests: list[tuple[str, str]]) -> list[Lock]:
+    locks: list[Lock] = []
+    try:
+        for path, mode in requests:
+            locks.append(claim_unique(path) if mode == "unique" else claim(path, mode))
+    except RunDirError:
+        for lock in locks:
+            lock.abandon()
+        raise
+    return locks
+
+
 @contextlib.contextmanager
 def writing(what: str) -> Iterator[None]:
     """Turn an OSError while writing `what` into a RunDirError naming the path and the reason."""

@@ -10,7 +10,7 @@ import math
 import os
 import sys
 import time
-from typing import Any
+from typing import Any, NamedTuple
 
 import numpy as np
 
@@ -340,3 +340,34 @@ class Evaluations:
     def close(self) -> None:
         if self.saver is not None:
             self.saver.close()
+
+
+class StartTiming(NamedTuple):
+    """A start's seconds before training (`compile_s`), its parts on the main thread (summing to it), and XLA's
+    compile of the init program on its own thread alongside them."""
+
+    compile_s: float
+    compile_parts_s: dict
+    init_xla_s: float
+
+
+def run_summary(config: Config, run_dir: str, rows: list[dict], timing: StartTiming, train_s: float,
+             steps: int) -> dict:
+    import jax
+
+    return {
+        "run_dir": run_dir,
+        "task": config.task,
+        "algo": config.algo,
+        "seeds": config.seeds,
+        "env_steps": config.num_iterations * config.batch_size,
+        **return_summary(rows),
+        "compile_s": round(timing.compile_s, 2),
+        "compile_parts_s": timing.compile_parts_s,
+        "init_xla_s": timing.init_xla_s,
+        "train_s": round(train_s, 2),
+        "sps": round(steps / max(train_s, 1e-9), 1),
+        "device": str(jax.devices()[0]),
+        "device_kind": jax.devices()[0].device_kind,
+        "versions": package_versions(),
+    }

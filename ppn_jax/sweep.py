@@ -315,7 +315,8 @@ def run_sweep(spec: dict[str, Any], configs: list[Config], minutes: float | None
 
     A run whose loss or parameters go non-finite is marked failed (its directory gets a FAILED file with the reason,
     and later sweeps skip it until that file is removed); the other runs of its program resume without it."""
-    from ppn_jax.runner import NonFiniteError, RunInterrupted, train_runs
+    from ppn_jax.errors import NonFiniteError, RunInterrupted
+    from ppn_jax.runner import train_runs
 
     deadline = None if minutes is None else time.time() + 60 * minutes
 
@@ -364,10 +365,12 @@ def run_sweep(spec: dict[str, Any], configs: list[Config], minutes: float | None
         print(f"sweep {spec['name']}: {', '.join(names)}", file=sys.stderr)
         try:
             # A sweep run without a checkpoint starts again from scratch: whatever an attempt left there is its own.
-            summaries = train_runs(group, resume, deadline=deadline, overwrite=True)
+            summaries = train_runs(group, resume, overwrite=True,
+                                   callbacks=() if deadline is None else (lambda _: not past_deadline(),))
         except RunInterrupted as e:
             # Not e's per-run `train.py --resume` hint: resumed apart, runs that shared a program would compile twice.
-            print(f"sweep {spec['name']}: {', '.join(c.run_name for c in group)} stopped by {e.reason} after "
+            reason = "the --minutes deadline" if past_deadline() else e.reason
+            print(f"sweep {spec['name']}: {', '.join(c.run_name for c in group)} stopped by {reason} after "
                   f"iteration {e.iteration}; checkpoints saved", file=sys.stderr)
             status.update({c.run_name: "stopped" for c in group})
             break
@@ -407,7 +410,7 @@ def main(argv: list[str] | None = None) -> int:
             return 2
         configs = [c for c in configs if c.run_name in args.only]
     checkpoint.quiet_logs()
-    from ppn_jax.runner import OutOfMemory
+    from ppn_jax.errors import OutOfMemory
 
     try:
         status = run_sweep(spec, configs, args.minutes)

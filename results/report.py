@@ -42,6 +42,7 @@ GYM_PAPER_TASKS = {"gym/Hopper-v4": "hopper", "gym/Walker2d-v4": "walker2d", "gy
                    "gym/Ant-v4": "ant"}
 GYM_EXPERIMENT = "gym_baseline"
 REPORT_NOTES = "report.yaml"
+EXPERIMENT_PAGES = "results"  # beside results.md: one page per experiment
 
 
 def load_notes(results_dir: str) -> dict[str, Any]:
@@ -339,15 +340,29 @@ def write_report(results: list[dict[str, Any]], results_dir: str, path: str) -> 
         if table:
             out += ["### PPN against PPO2 on the same network", ""] + _text(notes.get("same_network")) + table
             out += _text(notes.get("same_network_after"))
+    out += ["## Every experiment", "", "Each page has the experiment's returns, tests, CDFs, ablations and learning "
+            "curves, and the commands that reproduce it:", ""]
+    pages = os.path.join(os.path.dirname(path), EXPERIMENT_PAGES)
+    os.makedirs(pages, exist_ok=True)
     for name in order:
         section = dict(sections.get(name) or {})
-        if section.get("commands"):
-            section["commands"] = [*section["commands"], PAGE_COMMAND]
-        out += analysis.experiment_section(name, [r for r in results if r["experiment"] == name], results,
-                                           section, CDF_POINTS)
-    with open(path, "w") as f:
-        f.write("\n".join(out).rstrip() + "\n")
+        commands = section.get("commands") or []
+        out.append(f"- [{section.get('title', name)}]({EXPERIMENT_PAGES}/{name}.md)"
+                   + (f": `{commands[0]}`" if commands else ""))
+        if commands:
+            section["commands"] = [*commands, PAGE_COMMAND]
+        page = ["# Results: " + section.get("title", name), "", f"Written by `{PAGE_COMMAND}`; the summary is "
+                "[results.md](../results.md).", ""]
+        page += analysis.experiment_section(name, [r for r in results if r["experiment"] == name], results,
+                                            section, CDF_POINTS, figures="../figures")[2:]
+        _write(os.path.join(pages, f"{name}.md"), page)
+    _write(path, out)
     return path
+
+
+def _write(path: str, lines: list[str]) -> None:
+    with open(path, "w") as f:
+        f.write("\n".join(lines).rstrip() + "\n")
 
 
 def analyse(results_dir: str, out_dir: str) -> dict[str, str]:

@@ -9,11 +9,6 @@ intro: |
   Gym's -v2 tasks in reward terms, contacts, termination and observations: compare PPN with PPO2 within our
   columns, not our numbers with the paper's.
 
-  Machines: "H100" is an NVIDIA H100 80GB HBM3 and "H200" an NVIDIA H200, both with jax 0.11.2, mujoco 4.0.1,
-  mujoco-mjx 3.17.0, brax 0.14.2, flax 0.12.10, optax 0.2.8; "CPU" is a 2-core x86-64 CPU with jax 0.10.2, mujoco
-  4.0.1 and mujoco-mjx 3.17.0 (mujoco and mujoco-mjx 4.1.0 or 4.2.0 where said). A run that trained on two
-  machines resumed from its checkpoint, env states included. Newer results keep the installed versions in their
-  summary (`versions`).
 paper: |
   The paper's PPN (grounded clipping, Gym -v2 tasks) beside our baseline comparison, 15 seeds (5 on
   inverted_double_pendulum):
@@ -33,23 +28,12 @@ gym_paper: |
   iterations, as in brax's ports), which agrees with Gymnasium step by step as closely as the model's own
   settings do on every task but walker2d (docs/benchmarks.md).
 gym_paper_after: |
-  On inverted_pendulum, PPO2 and PPN d=2 end every seed at the episode's cap and PPN d=1 all seeds but one,
-  which also falls short in the deterministic evaluation; the paper's PPN is at the cap as well, so the task
-  reproduces the paper but cannot separate the algorithms, and all three are above baselines' PPO2. On
-  inverted_double_pendulum, all three are above the paper's PPN and, in mean, above baselines' PPO2; PPN at
-  both depths is ahead of PPO2 in mean with a smaller spread, not significantly with 5 seeds, and every PPN seed
-  ends above baselines' PPO2. On swimmer all three stay far below the paper's PPN and baselines' PPO2, as they do
-  on the brax-model swimmer of the baseline comparison; the task agrees with Gymnasium's own step by step
-  (docs/benchmarks.md), so the shortfall lies in the training, not in the task. PPN d=2 is ahead of PPO2 and of
-  PPN d=1 in mean, within noise. On hopper and walker2d all three are below both published columns; PPN is
-  ahead of PPO2 in mean at one depth (d=1 on hopper, d=2 on walker2d) and behind at the other, all within
-  noise, so Gymnasium's hopper does not show the gap that brax's hopper shows between PPO2 and PPN. On
-  halfcheetah all three are above both published columns, and PPO2 is ahead of PPN at both depths,
-  significantly of PPN d=2, where on brax's halfcheetah the three are level. On ant (for which baselines
-  publish no PPO2) all three end far above the paper's PPN and level with one another, well within noise. On
-  humanoid (no published PPO2 either) every seed of all three ends above the paper's PPN; PPN d=2 is ahead of
-  PPO2 at the edge of significance and ahead of PPN d=1 significantly, and PPN d=1 is behind PPO2 in mean, as
-  on brax's humanoid, where PPN d=1 trails PPO2 significantly and PPN d=2 is level with it.
+  At the paper's settings PPN is level with PPO2 on every Gymnasium task but halfcheetah, where PPO2 is ahead of
+  PPN d=2. Inverted_pendulum is at its cap for nearly every seed of all three and cannot separate them. On
+  inverted_double_pendulum, ant and humanoid all three end above the paper's PPN (PPN d=2 ahead of PPO2 on
+  humanoid at the edge of significance). On swimmer, hopper and walker2d all three end below both published
+  columns, though swimmer and hopper agree with Gymnasium's own step by step (walker2d less closely,
+  docs/benchmarks.md): the shortfall lies in the training settings, which the calibration below takes apart.
 calibration: |
   Our PPO2 in OpenAI baselines' own configuration for MuJoCo (`preset: baselines`, `config.PRESETS`: separate
   64x64 tanh actor and critic with orthogonal initialisation, a learned log-std starting at 0, squared clipped

@@ -146,12 +146,6 @@ def test_each_way_to_start_the_command_is_named_in_its_help():
     assert result.returncode == 2 and "python -m ppn_jax --help lists the options" in result.stderr
 
 
-def test_guide_documents_every_field_with_its_default():
-    with open(os.path.join(ROOT, "docs", "guide.md")) as f:
-        guide = f.read()
-    assert cfg.fields_markdown() in guide, "docs/guide.md's field table is not config.fields_markdown()'s"
-
-
 @pytest.mark.parametrize(("changes", "message"), [
     (dict(algo="ppo2", depth_weighting="real_state_full"), "depth_weighting='real_state_full' is not accepted with "
      "algo=ppo2"),

@@ -19,7 +19,8 @@ import json, sys
 import jax, numpy as np
 from ppn_jax import Config, checkpoint, make_train, parallel
 from ppn_jax.rundir import resume_config
-from ppn_jax.runner import _init_args, _init_program, train_run
+from ppn_jax.program import init_args, init_program
+from ppn_jax.runner import train_run
 
 assert len(jax.devices()) == 4, jax.devices()
 folder = sys.argv[1]
@@ -37,7 +38,7 @@ for mode in ("seeds", "envs"):
     config = base.replace(parallel=mode)
     trainer = make_train(config)
     layout = parallel.plan(config, config.seeds)
-    state = parallel.place(layout, jax.jit(_init_program(trainer))(*_init_args([config])))
+    state = parallel.place(layout, jax.jit(init_program(trainer))(*init_args([config])))
     hlo = parallel.compile_chunk(layout, jax.vmap(trainer.train_chunk), state).executable.as_text()
     out[f"{mode}_collectives"] = sorted({c for c in COLLECTIVES if c in hlo})
     out[f"{mode}_layout"] = layout.describe()

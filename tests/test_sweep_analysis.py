@@ -234,9 +234,8 @@ def test_analysis_means_stds_cdf_and_plots(tmp_path):
     got = analysis.normal_cdf(ant_ppn, analysis.CDF_POINTS["ant"])
     mean, std = stats.norm.fit(ant_ppn)  # maximum likelihood, the same fit
     np.testing.assert_allclose(got, stats.norm.cdf([2, 20, 200, 2000], mean, std), rtol=1e-9)
-    with open(written["report"]) as f:
-        tables = f.read()
-    assert "## baseline" in tables and "## depth" in tables and "## Beside the paper" in tables
+    tables = _pages(written["report"])
+    assert "# Results: baseline" in tables and "# Results: depth" in tables and "## Beside the paper" in tables
     assert f"| PPN d=2 | {got[0]:.3f} | {got[1]:.3f} | {got[2]:.3f} | {got[3]:.3f} |" in tables
     assert f"{np.mean(ant_ppn):.1f} +- {np.std(ant_ppn):.1f}" in tables
     # Every p-value is Welch's test of the seeds' final returns, here beside the paper's number and per experiment.
@@ -251,6 +250,16 @@ def test_analysis_means_stds_cdf_and_plots(tmp_path):
         assert png[:8] == b"\x89PNG\r\n\x1a\n" and len(png) > 5000
 
 
+def _pages(summary_page: str) -> str:
+    """The results page and, after it, each experiment's page."""
+    folder = os.path.join(os.path.dirname(summary_page), report.EXPERIMENT_PAGES)
+    texts = []
+    for path in [summary_page, *(os.path.join(folder, n) for n in sorted(os.listdir(folder)))]:
+        with open(path) as f:
+            texts.append(f.read())
+    return "\n".join(texts)
+
+
 def test_the_gym_baseline_stands_beside_the_paper_and_openai_baselines(tmp_path):
     results = tmp_path / "results"
     hopper_d2 = [2000.0, 2400.0, 1800.0]  # 2066.7 +- 249.4: the paper's 2172 lies within
@@ -259,8 +268,7 @@ def test_the_gym_baseline_stands_beside_the_paper_and_openai_baselines(tmp_path)
     synthetic(results, "gym_baseline", "gym/Hopper-v4:newton4", "ppo2", None, [1500.0, 1700.0, 1600.0])
     synthetic(results, "gym_baseline", "gym/Ant-v4", "ppn", 2, [500.0, 700.0])
     written = report.analyse(str(results), str(tmp_path / "docs"))
-    with open(written["report"]) as f:
-        page = f.read()
+    page = _pages(written["report"])
     assert "## Beside the paper, on Gymnasium's tasks" in page
     p = stats.ttest_ind(hopper_d2, [1500.0, 1700.0, 1600.0], equal_var=False).pvalue
     hopper = next(line for line in page.splitlines() if line.startswith("| hopper | `gym/Hopper-v4:newton4` |"))
@@ -340,12 +348,22 @@ def test_final_returns_take_the_last_iterations_or_the_last_that_reported():
 
 
 def test_the_committed_report_is_what_the_report_command_writes(tmp_path):
-    """docs/results.md holds no number typed by hand: written again from the committed results, it is unchanged."""
+    """docs/results.md and its experiment pages hold no number typed by hand: written again from the committed
+    results, they are unchanged; the summary page stays short."""
     root = ROOT
     results = analysis.load_results(os.path.join(root, "results"))
     path = report.write_report(results, os.path.join(root, "results"), str(tmp_path / "results.md"))
     with open(path) as new, open(os.path.join(root, "docs", "results.md")) as committed:
-        assert new.read() == committed.read()
+        page = new.read()
+        assert page == committed.read()
+    assert len(page.splitlines()) <= 250
+    written = sorted(os.listdir(tmp_path / report.EXPERIMENT_PAGES))
+    assert written == sorted(os.listdir(os.path.join(root, "docs", report.EXPERIMENT_PAGES)))
+    for name in written:
+        assert f"]({report.EXPERIMENT_PAGES}/{name})" in page
+        with open(tmp_path / report.EXPERIMENT_PAGES / name) as new, \
+                open(os.path.join(root, "docs", report.EXPERIMENT_PAGES, name)) as committed:
+            assert new.read() == committed.read(), name
 
 
 def test_the_committed_summary_names_each_row_once(tmp_path):
