@@ -60,8 +60,9 @@ calibration_after: |
   steps (15 seeds) ends within its spread and significantly above 64 x 32. So the layout is what holds our
   swimmer back there, likely through GAE: with 32-step segments of a 1000-step episode it bootstraps from the
   value after 32 steps, where swimmer's small, slow reward gives the value little to go on. Baselines'
-  -v2 figure lies above all of these swimmer runs, CleanRL's included; baselines' own 1 x 2048 layout is not
-  run yet. The large differences on Gymnasium's tasks between our paper-setting PPO2 and the
+  -v2 figure lies above all of these swimmer runs, CleanRL's included. On hopper, baselines' own layout, one env
+  of 2048-step segments, ends level with 64 x 32 (the ladder's layout row) and closer to baselines' figure, so
+  there the layout moves little. The large differences on Gymnasium's tasks between our paper-setting PPO2 and the
   published figures (the Gymnasium section above) come from the settings, which the ladder below takes apart
   one at a time.
 ladder: |
@@ -428,8 +429,11 @@ experiments:
       (35 agents in one program, stopped at deadlines after iterations 10 and 470 and resumed): H200 with the
       same versions and brax 0.14.2. gym/InvertedPendulum-v4 and
       gym/InvertedDoublePendulum-v4: CPU (2 cores) with jax 0.10.2, mujoco and mujoco-mjx 4.2.0 and gymnasium
-      1.4.0, one program each (15 agents), as were swimmer on Gymnasium's own solver settings (5 agents) and in
-      the 8 x 256 layout (seeds 0-2, 3-4 and 5-14, as three parts of one run).
+      1.4.0, one program each (15 agents), as were swimmer on Gymnasium's own solver settings (5 agents), in
+      the 8 x 256 layout (seeds 0-2, 3-4 and 5-14, as three parts of one run) and hopper in the 1 x 2048 layout
+      (5 agents, 49 min of training). Walker2d's, halfcheetah's and swimmer's PPO2 and PPN on PPN's network: H200
+      with the same versions, one program of 35 agents per task (training 6m38s, 3m18s and 4m42s after compiles
+      of 105 s, 59 s and 75 s).
   cleanrl:
     title: "CleanRL's own PPO on Gymnasium's CPU swimmer"
     question: |

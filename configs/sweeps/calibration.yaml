@@ -35,6 +35,7 @@ runs:
   - {task: "gym/Swimmer-v4", seeds: 5}
   # baselines' own one-env layout, and one between it and 64 x 32 with the same 2048 samples per iteration
   - {task: "gym/Hopper-v4:newton4", num_envs: 1, unroll_length: 2048, seeds: 5}
+  - {task: "gym/Hopper-v4:newton4", num_envs: 1, unroll_length: 2048, seeds: 10, seed: 5}
   - {task: "gym/Swimmer-v4:newton4", num_envs: 8, unroll_length: 256, seeds: 3}
   - {task: "gym/Swimmer-v4:newton4", num_envs: 8, unroll_length: 256, seeds: 2, seed: 3}
   - {task: "gym/Swimmer-v4:newton4", num_envs: 8, unroll_length: 256, seeds: 10, seed: 5}
