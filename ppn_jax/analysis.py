@@ -24,7 +24,7 @@ from typing import Any
 
 import numpy as np
 
-from ppn_jax import runlog
+from ppn_jax import plots
 from ppn_jax.config import option_mark, reference
 
 CDF_POINTS = {"ant": (2, 20, 200, 2000), "walker2d": (4, 40, 400, 4000)}
@@ -254,73 +254,6 @@ def ablation_table(results: list[dict[str, Any]]) -> list[str]:
     return out + [""]
 
 
-def mean_curve(result: dict[str, Any], points: int = 100) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Grid (env steps) and the mean and std over seeds of the learning curves interpolated onto it, each [points].
-
-    The grid starts where every seed has logged an episode: interpolation would draw that first return flat back to
-    step 0 (a swimmer episode lasts 1000 steps, so its first point lies at 64K).
-    """
-    logged = [c for c in result["curves"].values() if c["env_steps"]]
-    grid = np.linspace(max(c["env_steps"][0] for c in logged), result["steps"], points)
-    stacked = np.stack([np.interp(grid, c["env_steps"], c["episode_return"]) for c in logged])
-    return grid, stacked.mean(axis=0), stacked.std(axis=0)
-
-
-def plot_run(rows: list[dict[str, Any]], summary: dict[str, Any], path: str) -> None:
-    """A run's learning_curve.png: the training return's mean and one-std band over seeds against env steps, and the
-    final deterministic evaluation (mean and std over seeds) where the run made one."""
-    result = {"curves": runlog.learning_curves(rows), "steps": summary["env_steps"]}
-    fig = _figure(figsize=(6, 4))
-    ax = fig.subplots()
-    if any(c["env_steps"] for c in result["curves"].values()):
-        grid, mean, std = mean_curve(result)
-        ax.plot(grid, mean, label=f"training return ({summary['seeds']} seeds)")
-        ax.fill_between(grid, mean - std, mean + std, alpha=0.2)
-    if summary.get("eval_mean_return") is not None:
-        ax.errorbar([summary["env_steps"]], [summary["eval_mean_return"]], yerr=[summary["eval_std_return"]],
-                    fmt="o", capsize=4, label="deterministic evaluation")
-    ax.set_title(f"{summary['task']}, {summary['algo']}")
-    ax.set_xlabel("env steps per agent")
-    ax.set_ylabel("return")
-    ax.legend(fontsize=8)
-    fig.tight_layout()
-    fig.savefig(path, dpi=100)
-
-
-def _figure(**options: Any) -> Any:
-    """A matplotlib Figure outside pyplot: drawing and saving it neither switches the caller's backend (a
-    notebook's inline plots) nor leaves a figure open in pyplot's state."""
-    from matplotlib.figure import Figure
-
-    return Figure(**options)
-
-
-def plot_experiment(results: list[dict[str, Any]], path: str) -> None:
-    import matplotlib
-
-    tasks = sorted({r["task"] for r in results})
-    cols = min(4, len(tasks))
-    rows = -(-len(tasks) // cols)
-    palette = matplotlib.rcParams["axes.prop_cycle"].by_key()["color"]  # one colour per variant across all panels
-    labels = sorted({variant(r) for r in results}, key=variant_order)
-    colour = {v: palette[i % len(palette)] for i, v in enumerate(labels)}
-    fig = _figure(figsize=(4 * cols, 3 * rows))
-    axes = fig.subplots(rows, cols, squeeze=False)
-    for ax, task in zip(axes.flat, tasks, strict=False):
-        for r in sorted((r for r in results if r["task"] == task and r["curves"]), key=by_variant):
-            grid, mean, std = mean_curve(r)
-            ax.plot(grid, mean, label=variant(r), color=colour[variant(r)])
-            ax.fill_between(grid, mean - std, mean + std, alpha=0.2, color=colour[variant(r)])
-        ax.set_title(task, **({} if len(task) < 28 else {"fontsize": "small"}))  # gym/NAME-v4:variant is long
-        ax.set_xlabel("env steps")
-        ax.set_ylabel("return")
-        ax.legend(fontsize=7)
-    for ax in list(axes.flat)[len(tasks):]:
-        ax.axis("off")
-    fig.tight_layout()
-    fig.savefig(path, dpi=100)
-
-
 def returns_table(results: list[dict[str, Any]]) -> list[str]:
     """Per run: final training return and deterministic evaluation, mean +- std over seeds."""
     out = ["| task | variant | seeds | return (training) | return (evaluation) |", "| --- | --- | ---: | --- | --- |"]
@@ -400,7 +333,8 @@ def write_summary_and_figures(results: list[dict[str, Any]], results_dir: str, o
     os.makedirs(os.path.join(out_dir, "figures"), exist_ok=True)
     for experiment in sorted({r["experiment"] for r in results}):
         written[experiment] = os.path.join(out_dir, "figures", f"{experiment}.png")
-        plot_experiment([r for r in results if r["experiment"] == experiment], written[experiment])
+        plots.plot_experiment([r for r in results if r["experiment"] == experiment], written[experiment],
+                              variant, variant_order)
     return written
 
 

@@ -20,6 +20,7 @@ from ppn_jax.files import write_atomically
 from ppn_jax.rundir import CONFIG_FILE, RunDirError
 
 CURVE_FILE = "learning_curve.png"
+METRICS_PLOT_FILE = "metrics.png"  # every metric logged, by iteration
 
 # Names of the loss metrics in the metrics file.
 LOSS_NAMES = {"total": "loss", "policy": "policy_loss", "value": "value_loss", "reward": "reward_loss"}

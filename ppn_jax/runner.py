@@ -17,7 +17,7 @@ from typing import Any, NamedTuple
 import jax
 import numpy as np
 
-from ppn_jax import analysis, checkpoint, compiling, distributed, evaluate, parallel, rundir, runlog
+from ppn_jax import checkpoint, compiling, distributed, evaluate, parallel, plots, rundir, runlog
 from ppn_jax.config import Config, ConfigError, save_yaml
 from ppn_jax.distributed import say
 from ppn_jax.errors import NonFiniteError, OutOfMemory, RunInterrupted
@@ -391,7 +391,7 @@ def _train(trainer: Trainer, configs: list[Config], run_dirs: list[str], layout,
         if jax.process_index() == 0:
             try:
                 runlog.write_json(os.path.join(m.run_dir, "summary.json"), summary, indent=2)
-                analysis.plot_run(m.rows, summary, os.path.join(m.run_dir, runlog.CURVE_FILE))
+                plots.write_run_figures(m.run_dir, m.rows, summary)
             except OSError as e:
                 raise checkpoint.write_failed(e, run_dirs) from None
         summaries.append(summary)

@@ -403,20 +403,24 @@ def test_plots_leave_the_callers_matplotlib_backend_and_figures_alone(tmp_path):
 import matplotlib
 matplotlib.use("svg")
 import matplotlib.pyplot as plt
-from ppn_jax import analysis
+from ppn_jax import analysis, plots
 plt.figure()
 rows = [{{"seed": s, "env_steps": t, "episode_return": float(t + s)}} for s in (0, 1) for t in (100, 200)]
 summary = {{"env_steps": 200, "seeds": 2, "task": "toy_balance", "algo": "ppn", "eval_mean_return": 1.0,
             "eval_std_return": 0.5}}
-analysis.plot_run(rows, summary, {str(tmp_path / "curve.png")!r})
+plots.plot_run(rows, summary, {str(tmp_path / "curve.png")!r})
 result = {{"task": "toy_balance", "algo": "ppn", "depth": 2, "clipping": "grounded", "network": "ppn", "seeds": 2,
-          "steps": 200, "curves": analysis.runlog.learning_curves(rows)}}
-analysis.plot_experiment([result], {str(tmp_path / "experiment.png")!r})
+          "steps": 200, "curves": plots.runlog.learning_curves(rows)}}
+plots.plot_experiment([result], {str(tmp_path / "experiment.png")!r}, analysis.variant, analysis.variant_order)
+metric_rows = [{{"iteration": i, "seed": s, "loss": 1.0 / i, "policy_loss": [0.1 * i, 0.0]}} for s in (0, 1)
+               for i in (1, 2)]
+plots.plot_metrics(metric_rows, "toy", {str(tmp_path / "metrics.png")!r})
 print(matplotlib.get_backend(), plt.get_fignums())
 """
     done = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, check=True)
     assert done.stdout.split("\n")[-2] == "svg [1]"
     assert (tmp_path / "curve.png").stat().st_size > 0 and (tmp_path / "experiment.png").stat().st_size > 0
+    assert (tmp_path / "metrics.png").read_bytes()[:4] == b"\x89PNG"
 
 
 def test_the_analysis_command_writes_tables_and_figures_of_a_users_results(tmp_path):
