@@ -21,6 +21,7 @@ from ppn_jax.config import (
     FIELDS,
     Config,
     ConfigError,
+    accepted_range,
     base_type,
     coerce,
     field_groups,
@@ -70,7 +71,8 @@ def build_parser() -> CommandParser:
             group.add_argument(
                 f"--{name}",
                 metavar=accepted(name),
-                help=f"{field_help(name)} [{field_kind(name)}; default {getattr(defaults, name)!r}]",
+                help=f"{field_help(name)} [{field_kind(name)}; default {getattr(defaults, name)!r}"
+                     + (f"; {accepted_range(name)}" if accepted_range(name) else "") + "]",
             )
     return parser
 

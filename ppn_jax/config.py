@@ -123,7 +123,8 @@ class Config:
         "'orthogonal' (OpenAI baselines': orthogonal with gain sqrt(2) for hidden and transition layers, 0.01 for the "
         "policy head, 1 for the value and reward heads). Biases start at zero either way.", choices=NETWORK_INITS
     )
-    hidden_size: int = _field(128, "static", "Width of every hidden layer and of the abstract state (ppn network).")
+    hidden_size: int = _field(128, "static", "Width of every hidden layer and of the abstract state (ppn network).",
+                              range="positive")
     project_states: bool = _field(
         True, "static", "Project every abstract state to unit length (TreeQN's projection, the paper's choice); "
         "false drops it from the encoder and the transition (ppn network)."
@@ -133,7 +134,8 @@ class Config:
         "parameters, their gradients and every output stay float32; only each layer's matmul and activation "
         "run in bfloat16).", choices=NETWORK_DTYPES
     )
-    episode_length: int = _field(1000, "static", "Time limit of an episode in env steps (a cut there is a truncation).")
+    episode_length: int = _field(1000, "static", "Time limit of an episode in env steps (a cut there is a truncation).",
+                                 range="positive")
     reset_states: str = _field(
         "every_step", "static", "Where an env whose episode ended restarts: 'every_step' (a fresh random state made "
         "at that step: exact, and costs one vectorised reset per step, dear where a reset simulates, as Playground's "
@@ -143,10 +145,12 @@ class Config:
     )
 
     # --- sizes ----------------------------------------------------------------------------------------------
-    num_envs: int = _field(64, "static", "Environments stepped in parallel per agent.")
-    unroll_length: int = _field(32, "static", "Steps per environment per iteration (n); a batch is num_envs * this.")
-    num_minibatches: int = _field(32, "static", "Minibatches per epoch; must divide num_envs * unroll_length.")
-    num_epochs: int = _field(10, "static", "Passes over each batch (K).")
+    num_envs: int = _field(64, "static", "Environments stepped in parallel per agent.", range="positive")
+    unroll_length: int = _field(32, "static", "Steps per environment per iteration (n); a batch is num_envs * this.",
+                                range="positive")
+    num_minibatches: int = _field(32, "static", "Minibatches per epoch; must divide num_envs * unroll_length.",
+                                  range="positive")
+    num_epochs: int = _field(10, "static", "Passes over each batch (K).", range="positive")
     minibatch_gather: str = _field(
         "copy", "static", "How an epoch's shuffled minibatches are formed: 'copy' (the whole batch permuted once per "
         "epoch, then sliced) or 'index' (each minibatch step gathers its own samples by index, so no shuffled copy "
@@ -157,10 +161,11 @@ class Config:
         "maximum return in about a minute on a 2-core CPU; the paper's runs, the ready configs and the sweeps take "
         "1M); rounded up to whole chunks of iterations_per_chunk iterations. "
         "The schedules read it as an argument, so runs of other lengths reuse the compiled program; the runs of one "
-        "program agree on it."
+        "program agree on it.", range="positive"
     )
     iterations_per_chunk: int = _field(
-        10, "static", "Iterations compiled into one call; the host logs and shows progress between chunks."
+        10, "static", "Iterations compiled into one call; the host logs and shows progress between chunks.",
+        range="positive"
     )
 
     # --- devices ----------------------------------------------------------------------------------------------
@@ -170,16 +175,18 @@ class Config:
         "devices, gradients averaged) or 'none' (one device). Results do not depend on it beyond float rounding.",
         choices=PARALLEL_MODES
     )
-    num_devices: int = _field(0, "static", "Devices to use (0: every device jax.devices() lists).")
+    num_devices: int = _field(0, "static", "Devices to use (0: every device jax.devices() lists).",
+                              range="non_negative")
 
     # --- PPN depths and coefficients ---------------------------------------------------------------------
     depth: int | None = _field(None, "variant", "PPN depth d for all heads (default 2); ppo2 takes no depth.")
     d_pi: int | None = _field(None, "variant", "Policy depth (default: depth); ppo2 uses 1.")
     d_v: int | None = _field(None, "variant", "Value depth (default: depth); ppo2 uses 0.")
     d_r: int | None = _field(None, "variant", "Reward depth (default: depth); ppo2 uses 0.")
-    alpha_v: float = _field(0.5, "traced", "Value-loss coefficient.")
-    alpha_r: float | None = _field(None, "traced", "Reward-loss coefficient (ppn default 1.0); ppo2 uses 0.")
-    alpha_h: float = _field(0.0, "traced", "Entropy coefficient.")
+    alpha_v: float = _field(0.5, "traced", "Value-loss coefficient.", range="non_negative")
+    alpha_r: float | None = _field(None, "traced", "Reward-loss coefficient (ppn default 1.0); ppo2 uses 0.",
+                                   range="non_negative")
+    alpha_h: float = _field(0.0, "traced", "Entropy coefficient.", range="non_negative")
     clipping: str = _field(
         "grounded", "variant", "PPN clipping scheme: 'grounded', 'ungrounded' or 'none' (heads unclipped).",
         choices=CLIPPING_SCHEMES
@@ -209,14 +216,17 @@ class Config:
     )
 
     # --- optimisation ---------------------------------------------------------------------------------------
-    learning_rate: float = _field(3e-4, "traced", "Adam learning rate at the start of the run.")
+    learning_rate: float = _field(3e-4, "traced", "Adam learning rate at the start of the run.", range="positive")
     anneal_lr: bool = _field(True, "static", "Anneal the learning rate linearly to 0 over the run.")
-    max_grad_norm: float = _field(0.5, "traced", "Global gradient-norm clip.")
-    gamma: float = _field(0.99, "traced", "Discount factor.")
-    gae_lambda: float = _field(0.95, "traced", "GAE lambda.")
-    clip_eps: float = _field(0.2, "traced", "Clip range of the policy ratio (and of the heads unless set below).")
-    value_clip_eps: float | None = _field(None, "traced", "Clip range of the value head (default: clip_eps).")
-    reward_clip_eps: float | None = _field(None, "traced", "Clip range of the reward head (default: clip_eps).")
+    max_grad_norm: float = _field(0.5, "traced", "Global gradient-norm clip.", range="positive")
+    gamma: float = _field(0.99, "traced", "Discount factor.", range="unit")
+    gae_lambda: float = _field(0.95, "traced", "GAE lambda.", range="unit")
+    clip_eps: float = _field(0.2, "traced", "Clip range of the policy ratio (and of the heads unless set below).",
+                             range="positive")
+    value_clip_eps: float | None = _field(None, "traced", "Clip range of the value head (default: clip_eps).",
+                                          range="positive")
+    reward_clip_eps: float | None = _field(None, "traced", "Clip range of the reward head (default: clip_eps).",
+                                           range="positive")
     normalize_advantages: bool = _field(True, "static", "Standardise advantages (over advantage_scope).")
     advantage_scope: str = _field(
         "batch", "variant", "What advantages are standardised over: 'batch' (each iteration's whole batch) or "
@@ -234,36 +244,39 @@ class Config:
         "'schedule': std decays exponentially from sigma_start to sigma_end over the run (the paper's f_Sigma); "
         "'learned': a state-independent log-std parameter.", choices=STD_MODES
     )
-    sigma_start: float = _field(0.5, "traced", "Policy std at the start of the schedule (PPO's Roboschool -0.7).")
-    sigma_end: float = _field(0.2, "traced", "Policy std at the end of the schedule (PPO's Roboschool -1.6).")
+    sigma_start: float = _field(0.5, "traced", "Policy std at the start of the schedule (PPO's Roboschool -0.7).",
+                                range="positive")
+    sigma_end: float = _field(0.2, "traced", "Policy std at the end of the schedule (PPO's Roboschool -1.6).",
+                              range="positive")
     init_log_std: float = _field(0.0, "traced", "Initial learned log-std (std_mode 'learned').")
 
     # --- normalisation ---------------------------------------------------------------------------------------
     normalize_observations: bool = _field(True, "static", "Running observation normalisation (frozen per iteration).")
     normalize_rewards: bool = _field(True, "static", "Scale rewards by the running std of the discounted return.")
-    obs_clip: float = _field(10.0, "traced", "Clip of normalised observations.")
-    reward_clip: float = _field(10.0, "traced", "Clip of scaled rewards.")
+    obs_clip: float = _field(10.0, "traced", "Clip of normalised observations.", range="positive")
+    reward_clip: float = _field(10.0, "traced", "Clip of scaled rewards.", range="positive")
 
     # --- run --------------------------------------------------------------------------------------------------
-    seed: int = _field(0, "host", "Seed of the first agent; agent k uses seed + k.")
-    seeds: int = _field(1, "host", "Independent agents trained in one compiled program (vmap over seeds).")
+    seed: int = _field(0, "host", "Seed of the first agent; agent k uses seed + k.", range="non_negative")
+    seeds: int = _field(1, "host", "Independent agents trained in one compiled program (vmap over seeds).",
+                        range="positive")
     run_dir: str = _field("runs", "host", "Folder under which each run gets its own directory.")
     run_name: str | None = _field(
         None, "host", "Name of the run directory under run_dir, a plain name without '/' (default: task_algo_time)."
     )
     checkpoint_every: int = _field(
         50, "host", "Save a checkpoint every this many iterations (a multiple of iterations_per_chunk; 0: only at "
-        "the end); one is always saved at the end and on Ctrl-C or SIGTERM."
+        "the end); one is always saved at the end and on Ctrl-C or SIGTERM.", range="non_negative"
     )
-    keep_checkpoints: int = _field(3, "host", "How many of the newest checkpoints to keep.")
+    keep_checkpoints: int = _field(3, "host", "How many of the newest checkpoints to keep.", range="positive")
     eval_episodes: int = _field(
         10, "host", "Episodes per seed of a deterministic evaluation of the final policy (0: none), printed beside "
-        "the training return and kept in summary.json."
+        "the training return and kept in summary.json.", range="non_negative"
     )
     eval_every: int = _field(
         0, "host", "Also evaluate every this many iterations (a multiple of iterations_per_chunk; 0: only at the "
         "end), eval_episodes episodes per seed, into evaluations.jsonl; the checkpoint of the best mean evaluation "
-        "return is kept in the run's best/ folder, a run directory for evaluate and load_policy."
+        "return is kept in the run's best/ folder, a run directory for evaluate and load_policy.", range="non_negative"
     )
     tensorboard: bool = _field(
         False, "host", "Also write TensorBoard event files: every metric's mean, std, min and max over seeds."
@@ -480,19 +493,15 @@ def _choice(config: Config, name: str, choices: tuple[str, ...]) -> None:
            f"{', '.join(choices)}.")
 
 
-def _positive(config: Config, name: str) -> None:
-    value = getattr(config, name)
-    _check(value is None or value > 0, f"{name}={value} is not accepted; it must be greater than 0.")
+# A field's `range` in its metadata: the values it accepts (None, where a field may be None, always passes).
+RANGES = {"positive": (lambda v: v > 0, "greater than 0"), "non_negative": (lambda v: v >= 0, "0 or more"),
+          "unit": (lambda v: 0.0 <= v <= 1.0, "in [0, 1]")}
 
 
-def _non_negative(config: Config, name: str) -> None:
-    value = getattr(config, name)
-    _check(value is None or value >= 0, f"{name}={value} is not accepted; it must be 0 or more.")
-
-
-def _unit_interval(config: Config, name: str) -> None:
-    value = getattr(config, name)
-    _check(0.0 <= value <= 1.0, f"{name}={value} is not accepted; it must lie in [0, 1].")
+def accepted_range(name: str) -> str | None:
+    """The words for a field's accepted range ("greater than 0", ...), or None where its metadata sets none."""
+    rule = FIELDS[name].metadata.get("range")
+    return RANGES[rule][1] if rule else None
 
 
 def validate(config: Config, own_env: bool = False) -> Config:
@@ -502,22 +511,13 @@ def validate(config: Config, own_env: bool = False) -> Config:
     for name, f in FIELDS.items():
         if "choices" in f.metadata:
             _choice(config, name, f.metadata["choices"])
-    for name in (
-        "hidden_size", "episode_length", "num_envs", "unroll_length", "num_minibatches", "num_epochs",
-        "total_steps", "iterations_per_chunk", "seeds", "learning_rate", "clip_eps", "value_clip_eps",
-        "reward_clip_eps", "sigma_start", "sigma_end", "obs_clip", "reward_clip", "max_grad_norm",
-        "keep_checkpoints",
-    ):
-        _positive(config, name)
-    for name in ("alpha_v", "alpha_r", "alpha_h", "seed", "eval_episodes", "checkpoint_every", "eval_every",
-                 "num_devices"):
-        _non_negative(config, name)
-    for name in FIELDS:
+    for name, f in FIELDS.items():
         value = getattr(config, name)
         _check(not isinstance(value, float) or math.isfinite(value),
                f"{name}={value} is not accepted; it must be a finite number.")
-    for name in ("gamma", "gae_lambda"):
-        _unit_interval(config, name)
+        if "range" in f.metadata and value is not None:
+            ok, words = RANGES[f.metadata["range"]]
+            _check(ok(value), f"{name}={value} is not accepted; it must be {words}.")
     _check(config.clip_eps < 1.0, f"clip_eps={config.clip_eps} is not accepted; it must lie in (0, 1), since the "
            "ratio is clipped to [1 - clip_eps, 1 + clip_eps].")
     _check(config.num_iterations * config.batch_size <= MAX_STEPS,

@@ -31,7 +31,7 @@ BAD = [
     (["--num_envs", "2.5"], "num_envs='2.5' is not accepted; expected a whole number"),
     (["--learning_rate", "fast"], "learning_rate='fast' is not accepted; expected a number"),
     (["--learning_rate", "-1"], "learning_rate=-1.0 is not accepted; it must be greater than 0"),
-    (["--gamma", "1.5"], "gamma=1.5 is not accepted; it must lie in [0, 1]"),
+    (["--gamma", "1.5"], "gamma=1.5 is not accepted; it must be in [0, 1]"),
     (["--alpha_v", "-0.1"], "alpha_v=-0.1 is not accepted; it must be 0 or more"),
     (["--normalize_rewards", "maybe"], "normalize_rewards='maybe' is not accepted; expected true or false"),
     (["--clipping", "tight"], "clipping='tight' is not accepted; expected one of grounded, ungrounded, none"),
@@ -174,3 +174,16 @@ def test_config_yaml_holds_ppn_default_depth_and_older_records_without_it_still_
     checkpoint.check_compatible(older, load_yaml(str(tmp_path / "config.yaml")), "run")  # depth 2 is its default
     with pytest.raises(checkpoint.CheckpointError, match="depth=1"):
         checkpoint.check_compatible(older, Config(algo="ppn", depth=1), "run")
+
+
+def test_each_fields_range_lives_in_its_metadata_is_enforced_and_shown_in_help():
+    outside = {"positive": 0, "non_negative": -1, "unit": 1.5}
+    ranged = {name: f.metadata["range"] for name, f in cfg.FIELDS.items() if "range" in f.metadata}
+    assert {"gamma", "num_envs", "alpha_v", "learning_rate", "eval_every"} <= set(ranged)
+    for name, rule in ranged.items():
+        value = cfg.coerce(name, str(outside[rule]))
+        with pytest.raises(cfg.ConfigError, match=re.escape(f"it must be {cfg.accepted_range(name)}")):
+            cfg.validate(cfg.Config().replace(**{name: value}))
+    from ppn_jax import cli
+
+    assert "[traced; default 0.99; in [0, 1]]" in " ".join(cli.build_parser().format_help().split())
