@@ -69,9 +69,11 @@ def plot_metrics(rows: list[dict[str, Any]], title: str, path: str) -> None:
     axes = fig.subplots(-(-len(names) // cols), cols, squeeze=False)
     for ax, name in zip(axes.flat, names, strict=False):
         by_iteration = {i: [] for i in iterations}
-        for row in rows:
-            if row.get(name) is not None:
-                by_iteration[row["iteration"]].append(np.atleast_1d(np.asarray(row[name], dtype=float)))
+        values = [(row["iteration"], np.atleast_1d(np.asarray(row[name], dtype=float)))
+                  for row in rows if row.get(name) is not None]
+        width = max((len(v) for _, v in values), default=1)  # a resume in a deeper shared program logs more depths
+        for iteration, v in values:
+            by_iteration[iteration].append(np.pad(v, (0, width - len(v))))
         logged = [i for i in iterations if by_iteration[i]]
         if logged:
             means = np.stack([np.mean(by_iteration[i], axis=0) for i in logged])  # [iterations, depths]
