@@ -271,14 +271,18 @@ def claim_table(results: list[dict[str, Any]]) -> list[str]:
         for r in sorted(ppn, key=lambda r: (r["experiment"] != GYM_EXPERIMENT, r["depth"])):
             settings = "the paper's settings" if r["experiment"] == GYM_EXPERIMENT else (
                 "baselines' configuration with " + _change(r))
-            p = analysis.welch_p(_returns(r), _returns(ppo2))
-            ahead = analysis.stats(r["final_return_by_seed"])[0] > analysis.stats(ppo2["final_return_by_seed"])[0]
-            verdict = "level" if p is None or p >= 0.05 else ("ahead" if ahead else "behind")
-            out.append(f"| {name} | d={r['depth']}, {settings} | {r['seeds']} | "
-                       f"{analysis.pm(*analysis.stats(r['final_return_by_seed']))} | {_ppo2_label(ppo2)} | "
-                       f"{ppo2['seeds']} | {analysis.pm(*analysis.stats(ppo2['final_return_by_seed']))} | {_p(p)} | "
-                       f"{verdict} |")
+            out.append(_versus_row(name, f"d={r['depth']}, {settings}", r, ppo2))
     return out + [""] if len(out) > 2 else []
+
+
+def _versus_row(task: str, ppn_label: str, ppn: dict[str, Any], ppo2: dict[str, Any]) -> str:
+    """A PPN run's table row against a PPO2 run: both returns, Welch's p, and ahead, level or behind at p < 0.05."""
+    p = analysis.welch_p(_returns(ppn), _returns(ppo2))
+    ahead = analysis.stats(ppn["final_return_by_seed"])[0] > analysis.stats(ppo2["final_return_by_seed"])[0]
+    verdict = "level" if p is None or p >= 0.05 else ("ahead" if ahead else "behind")
+    return (f"| {task} | {ppn_label} | {ppn['seeds']} | {analysis.pm(*analysis.stats(ppn['final_return_by_seed']))} | "
+            f"{_ppo2_label(ppo2)} | {ppo2['seeds']} | {analysis.pm(*analysis.stats(ppo2['final_return_by_seed']))} | "
+            f"{_p(p)} | {verdict} |")
 
 
 def same_network_table(results: list[dict[str, Any]]) -> list[str]:
@@ -293,14 +297,8 @@ def same_network_table(results: list[dict[str, Any]]) -> list[str]:
                 and (o.get("options") or {}) == (r.get("options") or {})]
         if not same:
             continue
-        ppo2 = max(same, key=lambda o: o["seeds"])
-        p = analysis.welch_p(_returns(r), _returns(ppo2))
-        ahead = analysis.stats(r["final_return_by_seed"])[0] > analysis.stats(ppo2["final_return_by_seed"])[0]
-        verdict = "level" if p is None or p >= 0.05 else ("ahead" if ahead else "behind")
-        out.append(f"| {GYM_PAPER_TASKS.get(r['task'].split(':')[0], r['task'])} | d={r['depth']} | {r['seeds']} | "
-                   f"{analysis.pm(*analysis.stats(r['final_return_by_seed']))} | {_ppo2_label(ppo2)} | "
-                   f"{ppo2['seeds']} | {analysis.pm(*analysis.stats(ppo2['final_return_by_seed']))} | {_p(p)} | "
-                   f"{verdict} |")
+        out.append(_versus_row(GYM_PAPER_TASKS.get(r["task"].split(":")[0], r["task"]), f"d={r['depth']}", r,
+                               max(same, key=lambda o: o["seeds"])))
     return out + [""] if len(out) > 2 else []
 
 
