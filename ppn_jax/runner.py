@@ -17,25 +17,11 @@ from typing import Any, NamedTuple
 import jax
 import numpy as np
 
-from ppn_jax import checkpoint, compiling, distributed, evaluate, parallel, plots, rundir, runlog
-from ppn_jax.config import Config, ConfigError, save_yaml
+from ppn_jax import checkpoint, compiling, distributed, evaluate, parallel, plots, rundir, runlog, starts
+from ppn_jax.config import Config, save_yaml
 from ppn_jax.distributed import say
 from ppn_jax.errors import NonFiniteError, OutOfMemory, RunInterrupted
-from ppn_jax.program import init_args, init_program
 from ppn_jax.trainer import Trainer, make_train
-
-
-def _restore(trainer: Trainer, config: Config, run_dir: str, layout: parallel.Plan):
-    """(state, iteration) of a run's newest checkpoint, after checking it belongs to this task and size; its arrays
-    replicated over the layout's devices (whatever devices it was saved from). The hyperparameters are the config's:
-    a resume may extend total_steps, which stretches the schedules."""
-    iteration = checkpoint.latest_iteration(run_dir)
-    meta = checkpoint.read_meta(run_dir, iteration)
-    checkpoint.check_compatible(meta, config, run_dir, trainer.obs_size, trainer.action_size)
-    seeds, hparams = init_args([config])
-    abstract = jax.eval_shape(init_program(trainer), seeds, hparams)
-    state = checkpoint.restore_state(run_dir, iteration, parallel.replicated(layout, abstract))
-    return state.replace(hparams=hparams), iteration
 
 
 class _Member:
@@ -87,63 +73,13 @@ def train_run(config: Config, resume_dir: str | None = None, overwrite: bool = F
 
 
 def _claim_request(config: Config, resume_dir: str | None, overwrite: bool) -> tuple[str, str]:
-    """A run's (directory, claim mode) for `rundir.claim_runs`; a new run may replace a run only if `overwrite`."""
+    """A run's (directory, claim mode) for `rundir.claim_runs`: a resumed run's as it is, a new run's refused where it
+    holds a run unless `overwrite`."""
     if resume_dir is not None:
         return resume_dir, "resume"
     if config.run_name is None:
         return runlog.run_path(config), "unique"
     return runlog.run_path(config), "replace" if overwrite else "new"
-
-
-class _Start(NamedTuple):
-    """Where the runs start: stacked state, shared iteration, `alongside`'s answer, the init's XLA seconds (or 0)."""
-
-    state: Any
-    iteration: int
-    alongside: Any
-    init_xla_s: float
-
-
-def _start_states(trainer: Trainer, configs: list[Config], resume_dirs: list[str | None], layout,
-                  alongside: Callable[[Any], Any]) -> _Start:
-    """The runs' starting state, their agents stacked in the runs' order: resumed runs restored and verified first
-    (a refused resume raises before anything compiles), then the fresh runs' init program traced, compiled by XLA
-    on a thread of its own while `alongside(abstract_state)` runs on this one (given the stacked state's shapes
-    and dtypes), and run. Most of a fresh start's init is XLA's compile of the MJX reset, which holds no Python
-    lock, so it overlaps the training program's trace and compile. Writes nothing: a damaged checkpoint or a
-    refused resume leaves every directory as it was."""
-    restored = {d: _restore(trainer, c, d, layout) for c, d in zip(configs, resume_dirs, strict=True) if d}
-    for config, resume_dir in zip(configs, resume_dirs, strict=True):
-        if resume_dir is not None:
-            checkpoint.check_length(config, resume_dir, restored[resume_dir][1])
-    saved = {i for _, i in restored.values()} | ({0} if None in resume_dirs else set())
-    if len(saved) > 1:
-        iterations = ", ".join(f"{d}: {i}" for d, (_, i) in restored.items())
-        raise ConfigError(f"runs resumed together must have saved the same iteration ({iterations}); resume "
-                          "them apart.")
-    fresh = [c for c, r in zip(configs, resume_dirs, strict=True) if r is None]
-    if not fresh:
-        state = parallel.stack_on_host([restored[d][0] for d in resume_dirs])
-        return _Start(state, saved.pop(), alongside(parallel.stacked_shape(state, len(state.env_steps))), 0.0)
-    args = init_args(fresh)
-    # Traced and lowered here, under this thread's JAX settings; only XLA's compile runs on the other thread.
-    lowered = compiling.lower_program(init_program(trainer), args, out_shardings=parallel.everywhere(layout))
-    with concurrent.futures.ThreadPoolExecutor(1, thread_name_prefix="init-compile") as pool:
-        init_compile = pool.submit(lowered.compile)
-        beside = alongside(parallel.stacked_shape(lowered.out_shape, sum(c.seeds for c in configs)))
-        init = init_compile.result()
-    initial = init.call(*args)
-    if len(fresh) == len(configs):
-        return _Start(initial, 0, beside, init.xla_s)
-    states, first_fresh = [], 0
-    for config, resume_dir in zip(configs, resume_dirs, strict=True):
-        if resume_dir is None:
-            agents = slice(first_fresh, first_fresh + config.seeds)
-            states.append(jax.tree.map(lambda x, a=agents: np.asarray(x)[a], initial))
-            first_fresh += config.seeds
-        else:
-            states.append(restored[resume_dir][0])
-    return _Start(parallel.stack_on_host(states), saved.pop(), beside, init.xla_s)
 
 
 def _prepare_dirs(configs: list[Config], resume_dirs: list[str | None], dirs: list[str], iteration: int) -> None:
@@ -202,7 +138,7 @@ def train_runs(configs: list[Config], resume_dirs: list[str | None] | None = Non
                 compiled_at.append(time.time())
                 return compiled
 
-            start_state = _start_states(trainer, configs, resume_dirs, layout, compile_chunk)
+            start_state = starts.start_states(trainer, configs, resume_dirs, layout, compile_chunk)
             set_up["init"] += time.time() - compiled_at[0]  # waiting for the init's compile, its run, the stacking
             _prepare_dirs(configs, resume_dirs, run_dirs, start_state.iteration)
         except BaseException as e:
@@ -227,7 +163,7 @@ def train_runs(configs: list[Config], resume_dirs: list[str | None] | None = Non
                 lock.release()
 
 
-def _report_start(start: float, set_up: dict, start_state: _Start, configs: list[Config]) -> runlog.StartTiming:
+def _report_start(start: float, set_up: dict, start_state: starts.Start, configs: list[Config]) -> runlog.StartTiming:
     """The "compiled in" line: the start's seconds by part (the task; the restore or the init program; the training
     program's trace and XLA's compile or cache read; "other" for checks, locks and config files), and the init
     program's XLA compile on its own thread beside them."""
@@ -244,6 +180,17 @@ def _report_start(start: float, set_up: dict, start_state: _Start, configs: list
         f"{runlog.count(sum(c.seeds for c in configs), 'agent')}")
     return runlog.StartTiming(compile_s, {name: round(seconds, 2) for name, seconds in parts.items()},
                               round(start_state.init_xla_s, 2))
+
+
+class _ChunkDone(NamedTuple):
+    """A trained chunk, as the loop's steps read it."""
+
+    first_iteration: int  # iterations trained before it
+    iteration: int  # iterations trained after it
+    metrics: Any  # its IterationMetrics on the host, leaves [agents, iterations of the chunk]
+    elapsed: float  # seconds since training started
+    last: bool  # the run's last chunk
+    stopping: bool = False  # the run stops after it (a signal or a callback), decided once per chunk
 
 
 def _train(trainer: Trainer, configs: list[Config], run_dirs: list[str], layout, state, done_iterations: int,
@@ -303,6 +250,50 @@ def _train(trainer: Trainer, configs: list[Config], run_dirs: list[str], layout,
     evaluating = any(m.config.eval_episodes for m in members)
     # The evaluations' programs compile on this thread pool while the chunks train: on a GPU the host waits then.
     evaluation_pool = concurrent.futures.ThreadPoolExecutor(1, thread_name_prefix="evaluation-compile")
+
+    # The loop's steps after each chunk, in order: those before the stop is decided, then those after it.
+    def write_metrics(done: _ChunkDone) -> None:
+        for m in members:
+            rows = runlog.metric_rows(m.take(done.metrics), done.first_iteration, m.config.seed)
+            for row in rows:
+                row["wall_s"] = round(done.elapsed, 3)
+            m.writer.write(rows)
+            m.rows.extend(rows)
+
+    def check_finite(done: _ChunkDone) -> None:
+        failures = {m: checkpoint.non_finite(m.take(done.metrics), done.first_iteration, m.config.seed, m.run_dir)
+                    for m in members}
+        failed = [m for m in members if failures[m]]
+        if failed:
+            healthy = [m for m in members if m not in failed]
+            save(done.iteration, healthy)  # their agents are fine: they can go on from here without the failed run
+            raise NonFiniteError(failures[failed[0]] + (
+                f" The other runs of its program ({', '.join(m.run_dir for m in healthy)}) were finite and saved "
+                f"iteration {done.iteration}." if healthy else ""), failed[0].run_dir)
+
+    def call_back(done: _ChunkDone) -> None:
+        whole = shared(state) if callbacks else None
+        for m in members:
+            end = ChunkEnd(m.run_dir, done.iteration, done.iteration * lead.batch_size,
+                           m.rows[-(done.iteration - done.first_iteration) * m.config.seeds:], m.take(whole))
+            if any([callback(end) is False for callback in callbacks]) and not stop.signal_name:
+                stop.signal_name = "a callback"
+
+    def save_checkpoint(done: _ChunkDone) -> None:
+        if done.last or done.stopping or (lead.checkpoint_every and done.iteration % lead.checkpoint_every == 0):
+            save(done.iteration, members)
+
+    def evaluate_during_training(done: _ChunkDone) -> None:
+        if lead.eval_every and done.iteration % lead.eval_every == 0 and not (done.last or done.stopping):
+            evaluate_at(done.iteration)  # the last iteration's is the final evaluation, after the loop
+
+    def show_progress(done: _ChunkDone) -> None:
+        steps = done.iteration * lead.batch_size
+        recent = list(runlog.final_returns(members[0].rows, last=3).values())
+        running = [row["return_in_progress"] for row in members[0].rows[-members[0].config.seeds:]]
+        progress.update(steps, (steps - done_iterations * lead.batch_size) / done.elapsed,
+                        float(np.mean(recent)) if recent else None, done.elapsed, float(np.mean(running)))
+
     train_start = time.time()
     trained = False
     try:
@@ -315,43 +306,15 @@ def _train(trainer: Trainer, configs: list[Config], run_dirs: list[str], layout,
             state, metrics = chunk(state)
             if evaluating and c == done_iterations // per_chunk:  # traced here while the device runs the chunk
                 evaluate.compile_final_evaluations(evaluation_pool, trainer, members, state)
-            metrics = parallel.to_host(metrics)
-            iteration = (c + 1) * per_chunk
-            elapsed = time.time() - train_start
-            for m in members:
-                chunk_rows = runlog.metric_rows(m.take(metrics), c * per_chunk, m.config.seed)
-                for row in chunk_rows:
-                    row["wall_s"] = round(elapsed, 3)
-                m.writer.write(chunk_rows)
-                m.rows.extend(chunk_rows)
-            failures = {m: checkpoint.non_finite(m.take(metrics), c * per_chunk, m.config.seed, m.run_dir)
-                        for m in members}
-            failed = [m for m in members if failures[m]]
-            if failed:
-                healthy = [m for m in members if m not in failed]
-                save(iteration, healthy)  # their agents are fine: they can go on from here without the failed run
-                raise NonFiniteError(failures[failed[0]] + (
-                    f" The other runs of its program ({', '.join(m.run_dir for m in healthy)}) were finite and saved "
-                    f"iteration {iteration}." if healthy else ""), failed[0].run_dir)
-            last = iteration == lead.num_iterations
-            whole = shared(state) if callbacks else None
-            for m in members:
-                end = ChunkEnd(m.run_dir, iteration, iteration * lead.batch_size, m.rows[-per_chunk * m.config.seeds:],
-                               m.take(whole))
-                if any([callback(end) is False for callback in callbacks]) and not stop.signal_name:
-                    stop.signal_name = "a callback"
-            stopping = stop.agreed()
-            if last or stopping or (lead.checkpoint_every and iteration % lead.checkpoint_every == 0):
-                save(iteration, members)
-            if lead.eval_every and iteration % lead.eval_every == 0 and not (last or stopping):
-                evaluate_at(iteration)  # the last iteration's is the final evaluation, below
-            steps = iteration * lead.batch_size
-            recent = list(runlog.final_returns(members[0].rows, last=3).values())
-            running = [row["return_in_progress"] for row in members[0].rows[-members[0].config.seeds:]]
-            progress.update(steps, (steps - done_iterations * lead.batch_size) / elapsed,
-                            float(np.mean(recent)) if recent else None, elapsed, float(np.mean(running)))
-            if stopping and not last:
-                raise interrupted(iteration)
+            done = _ChunkDone(c * per_chunk, (c + 1) * per_chunk, parallel.to_host(metrics),
+                              time.time() - train_start, (c + 1) * per_chunk == lead.num_iterations)
+            for step in (write_metrics, check_finite, call_back):
+                step(done)
+            done = done._replace(stopping=stop.agreed())
+            for step in (save_checkpoint, evaluate_during_training, show_progress):
+                step(done)
+            if done.stopping and not done.last:
+                raise interrupted(done.iteration)
         trained = True
     except (OSError, rundir.RunDirError) as e:
         raise checkpoint.write_failed(e, run_dirs) from None

@@ -276,12 +276,12 @@ np.save(sys.argv[3], np.asarray(act(data["obs"])))
 def test_load_policy_in_a_fresh_process_reproduces_the_training_time_policy(finished_run, tmp_path):
     from ppn_jax import normalize, parallel
     from ppn_jax.rundir import resume_config
-    from ppn_jax.runner import _restore
+    from ppn_jax.starts import restore
     from ppn_jax.trainer import make_train
 
     config = resume_config(finished_run, {})
     trainer = make_train(config)
-    state, _ = _restore(trainer, config, finished_run, parallel.plan(config.replace(parallel="none"), 1))
+    state, _ = restore(trainer, config, finished_run, parallel.plan(config.replace(parallel="none"), 1))
     obs = np.random.default_rng(0).uniform(-1, 1, size=(32, 2)).astype(np.float32)
     p = jax.tree.map(lambda x: x[0], state.params["net"])
     stats = jax.tree.map(lambda x: x[0], state.obs_stats)
