@@ -224,8 +224,8 @@ def evaluate_agents(agents, mode: str, depth: int, episodes: int, deterministic:
 
 
 def evaluate_final(trainer, config: Config, state) -> dict:
-    """Deterministic mpc episodes of every seed's final policy (vmapped over seeds) of the run `config`, from its
-    agents' `evaluated_part` part of the state."""
+    """Deterministic mpc episodes of every seed's final policy (vmapped over seeds) of the run `config`, from the
+    `evaluated_part` of its agents' state."""
     results = run_seeds(trainer.env, trainer.network, **_evaluation_args(config, state))
     per_seed = results.returns.mean(axis=1)
     return {
@@ -241,7 +241,7 @@ def evaluated_part(state):
 
 
 def _evaluation_args(config: Config, state) -> dict:
-    """`evaluate.run_seeds`' arguments for the final evaluation of the run `config` from its agents' `evaluated_part`
+    """`run_seeds`' arguments for the final evaluation of the run `config` from its agents' `evaluated_part`
     state, copied to the host where this process holds it whole (so that the log-std is read there, compiling no
     small program); a state spread over processes keeps its global arrays."""
     from ppn_jax.trainer import current_log_std
@@ -255,9 +255,10 @@ def _evaluation_args(config: Config, state) -> dict:
 
 
 def compile_final_evaluations(pool: concurrent.futures.Executor, trainer, members: list, state) -> None:
-    """Begin the final evaluations' programs (`evaluate.compile_seeds_beside`) while training runs, for stand-ins
-    of the runs' final states: arrays of ones of the shapes and dtypes of `state`'s evaluated part, taken and
-    copied as `_train` takes the final state, so that the evaluation finds them under its own arguments."""
+    """Begin the final evaluations' programs (`compile_seeds_beside`) while training runs, for stand-ins of the runs'
+    final states: arrays of ones of the shapes and dtypes of `state`'s evaluated part, taken by each of `members`
+    (the runner's runs: `.config`, `.take`) as the runner takes the final state, so that the evaluation finds them
+    under its own arguments."""
     part = evaluated_part(state)
     if not all(parallel.held_here(x) for x in jax.tree.leaves(part)):
         return  # spread over processes: compiled by every process at the end, as the evaluation's collectives need
