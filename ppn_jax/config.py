@@ -47,7 +47,7 @@ ADVANTAGE_SCOPES = ("batch", "minibatch")
 # sweep run's name and to its label in the report (each a format string of the field's value, or, for a boolean,
 # the two parts for each value).
 OPTION_MARKS = {
-    "num_envs": ("e{}", "{} envs"),  # LAYOUT_FIELDS: counted from the sweep spec's layout (`sweep.options`)
+    "num_envs": ("e{}", "{} envs"),  # LAYOUT_FIELDS: counted from the sweep spec's layout (`specs.options`)
     "unroll_length": ("n{}", "{}-step segments"),
     "alpha_v": ("av{:g}", "alpha_v={:g}"),
     "alpha_r": ("ar{:g}", "alpha_r={:g}"),

@@ -17,7 +17,7 @@ import time
 import pytest
 import yaml
 
-from ppn_jax import checkpoint, cli, evaluate, rundir, runlog, sweep
+from ppn_jax import checkpoint, cli, evaluate, rundir, runlog, specs, sweep
 from ppn_jax.config import ConfigError
 from ppn_jax.policy import load_policy
 
@@ -285,7 +285,7 @@ def test_a_sweep_refuses_to_resume_a_run_under_an_edited_spec(tmp_path):
         path.write_text(yaml.safe_dump({**spec, "common": {**spec["common"], **change}}))
         name, value = next(iter(change.items()))
         with pytest.raises(ConfigError, match=f"{name}={value!r} differs from .* a resumed run may change only"):
-            sweep.run_sweep(*sweep.load_spec(str(path)))
+            sweep.run_sweep(*specs.load_spec(str(path)))
     assert snapshot(run_dir) == before
 
 

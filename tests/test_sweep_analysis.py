@@ -14,7 +14,7 @@ import pytest
 import yaml
 from scipy import stats
 
-from ppn_jax import analysis, checkpoint, runlog, sweep, tasks
+from ppn_jax import analysis, checkpoint, runlog, specs, sweep, tasks
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 
@@ -45,7 +45,7 @@ def write_spec(tmp_path):
 
 def test_sweep_stops_in_time_resumes_and_skips_finished_runs(tmp_path, capsys, compiled_programs):
     spec_path = write_spec(tmp_path)
-    spec, configs = sweep.load_spec(spec_path)
+    spec, configs = specs.load_spec(spec_path)
     assert [c.run_name for c in configs] == ["toy_balance_ppo2", "toy_balance_ppn_d2"]
     assert sweep.program_groups(configs) == [configs]  # PPO2 and PPN d=2 of one task share one program
     assert sweep.program_groups(configs, share_programs=False) == [[c] for c in configs]
@@ -124,7 +124,7 @@ def test_a_diverging_run_fails_alone_and_its_program_mates_go_on(tmp_path):
             "tasks": ["toy_balance"], "variants": [{"algo": "ppo2"}, {"algo": "ppn", "depth": 1, "alpha_v": 1e38}]}
     path = tmp_path / "spec.yaml"
     path.write_text(yaml.safe_dump(spec))
-    spec, configs = sweep.load_spec(str(path))
+    spec, configs = specs.load_spec(str(path))
     failed = "toy_balance_ppn_d1_av1e+38"
     assert sweep.run_sweep(spec, configs) == {"toy_balance_ppo2": "finished", failed: "failed"}
     marker = os.path.join(configs[1].run_dir, configs[1].run_name, sweep.FAILED_MARKER)
@@ -196,8 +196,8 @@ SPEC_ERRORS = [
 def test_sweep_spec_errors(tmp_path, text, message):
     path = tmp_path / "bad.yaml"
     path.write_text(text)
-    with pytest.raises(sweep.ConfigError, match=message):
-        sweep.load_spec(str(path))
+    with pytest.raises(specs.ConfigError, match=message):
+        specs.load_spec(str(path))
 
 
 def synthetic(folder, experiment, task, algo, depth, finals, evals=None, seed=0):
@@ -286,8 +286,8 @@ def test_more_seeds_of_a_run_merge_into_its_row(tmp_path, capsys):
     synthetic(results, "gap", "hopper", "ppo2", None, first, evals=[1.0] * 5)
     synthetic(results, "gap", "hopper", "ppo2", None, more, seed=5)
     synthetic(results, "gap", "hopper", "ppn", 2, [700.0, 900.0, 800.0])
-    config = dataclasses.replace(sweep.load_spec(write_spec(tmp_path))[1][0], seed=5)
-    assert sweep.run_name(config) == "toy_balance_ppo2_seed5"
+    config = dataclasses.replace(specs.load_spec(write_spec(tmp_path))[1][0], seed=5)
+    assert specs.run_name(config) == "toy_balance_ppo2_seed5"
 
     merged = analysis.load_results(str(results))
     ppo2 = next(r for r in merged if r["algo"] == "ppo2")
@@ -320,7 +320,7 @@ def test_analysis_of_a_corrupt_result_file_names_it_in_one_sentence(tmp_path, ca
 
 def test_shipped_sweep_specs_load():
     folder = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), "configs", "sweeps")
-    counts = {name: len(sweep.load_spec(os.path.join(folder, name))[1]) for name in sorted(os.listdir(folder))}
+    counts = {name: len(specs.load_spec(os.path.join(folder, name))[1]) for name in sorted(os.listdir(folder))}
     assert counts == {"baseline.yaml": 24, "baseline_network.yaml": 8, "clipping.yaml": 16, "depth.yaml": 8,
                       "heads.yaml": 4, "ppn_check.yaml": 4, "smoke.yaml": 3, "hopper_gap.yaml": 28,
                       "baseline_real_state_full.yaml": 14, "more_tasks.yaml": 10, "gym_baseline.yaml": 24,
@@ -482,7 +482,7 @@ def test_a_shipped_spec_trains_into_folders_of_ones_own(tmp_path, capsys):
     """--results and --runs_dir send a spec's results and run directories elsewhere, so a spec whose results are
     committed trains again instead of skipping every run."""
     spec = os.path.join(ROOT, "configs", "sweeps", "smoke.yaml")
-    name = sweep.load_spec(spec)[1][0].run_name
+    name = specs.load_spec(spec)[1][0].run_name
     args = [spec, "--only", name, "--results", str(tmp_path / "mine"), "--runs_dir", str(tmp_path / "runs")]
     assert sweep.main(args) == 0
     assert (tmp_path / "mine" / "smoke" / f"{name}.json").exists()
