@@ -25,7 +25,8 @@ from typing import Any
 import numpy as np
 
 from ppn_jax import plots
-from ppn_jax.config import option_mark, reference
+from ppn_jax.config import reference
+from ppn_jax.specs import option_mark
 
 CDF_POINTS = {"ant": (2, 20, 200, 2000), "walker2d": (4, 40, 400, 4000)}
 # experiment and variant last: without them the rows of variants that share algo and depth are indistinguishable

@@ -27,7 +27,7 @@ import yaml
 
 from ppn_jax import tasks
 from ppn_jax.errors import ConfigError, closest
-from ppn_jax.files import write_atomically
+from ppn_jax.files import read_yaml, write_atomically
 
 ALGOS = ("ppn", "ppo2")
 NETWORKS = ("ppn", "baselines")
@@ -43,38 +43,6 @@ REWARD_TARGETS = ("scaled", "standardized")
 NETWORK_INITS = ("lecun", "orthogonal")
 ADVANTAGE_SCOPES = ("batch", "minibatch")
 
-# Fields that, set away from their defaults, mark a run as a variant of the objective: the part they add to a
-# sweep run's name and to its label in the report (each a format string of the field's value, or, for a boolean,
-# the two parts for each value).
-OPTION_MARKS = {
-    "num_envs": ("e{}", "{} envs"),  # LAYOUT_FIELDS: counted from the sweep spec's layout (`specs.options`)
-    "unroll_length": ("n{}", "{}-step segments"),
-    "alpha_v": ("av{:g}", "alpha_v={:g}"),
-    "alpha_r": ("ar{:g}", "alpha_r={:g}"),
-    "depth_weighting": ("realfull", "real state full weight"),
-    "encoder_model_gradients": ("encstop", "no model gradients into the encoder"),
-    "reward_target": ("rstd", "standardised reward target"),
-    "regression_loss": ("{}", "{} loss"),
-    "project_states": ("noproj", "no projection"),
-    "reset_states": ("{}", "reset_states={}"),
-    "std_mode": ("{}std", "{} std"),
-    "network_init": ("{}", "{} init"),
-    "advantage_scope": ("{}adv", "advantages standardised per {}"),
-    "bootstrap_truncation": {False: ("notrunc", "time limits treated as terminations"),
-                             True: ("trunc", "time limits bootstrapped")},
-}
-
-
-# The marks of a run's env layout, which count from its sweep spec's layout rather than from the defaults.
-LAYOUT_FIELDS = ("num_envs", "unroll_length")
-
-
-def option_mark(name: str, value: Any) -> tuple[str, str]:
-    """(the run-name part, the label part) of a field of OPTION_MARKS set to a value."""
-    mark = OPTION_MARKS[name]
-    if isinstance(mark, dict):  # a boolean that a preset may set either way
-        return mark[value]
-    return mark[0].format(value), mark[1].format(value)
 
 # Named starting points that a sweep spec (`preset:`) builds its runs on: each sets fields away from the defaults,
 # and runs built on one are named and labelled by what they change from it.
@@ -417,37 +385,6 @@ def coerce(name: str, value: Any) -> Any:
 def from_dict(values: dict[str, Any], base: Config | None = None) -> Config:
     base = base or Config()
     return base.replace(**{k: coerce(k, v) for k, v in values.items()})
-
-
-class _UniqueKeyLoader(yaml.SafeLoader):
-    """PyYAML's safe loader, refusing a mapping that repeats a key (PyYAML keeps the last one silently)."""
-
-    def construct_mapping(self, node, deep=False):
-        seen = set()
-        for key_node, _ in node.value:
-            key = self.construct_object(key_node, deep=deep)
-            if key in seen:
-                raise yaml.constructor.ConstructorError(
-                    None, None, f"key {key!r} appears twice", key_node.start_mark)
-            seen.add(key)
-        return super().construct_mapping(node, deep)
-
-
-def read_yaml(path: str, what: str) -> Any:
-    """The YAML file's content; ConfigError naming `what` and the file where it is missing, malformed or repeats a
-    key (with the line)."""
-    try:
-        with open(path) as f:
-            return yaml.load(f, Loader=_UniqueKeyLoader)  # noqa: S506 (a safe loader)
-    except FileNotFoundError:
-        raise ConfigError(f"{what} {path} does not exist.") from None
-    except IsADirectoryError:
-        raise ConfigError(f"{what} {path} is a directory, not a file.") from None
-    except yaml.YAMLError as e:
-        problem = getattr(e, "problem", None) or str(e).splitlines()[0]
-        mark = getattr(e, "problem_mark", None)
-        where = f" at line {mark.line + 1}" if mark is not None else ""
-        raise ConfigError(f"{what} {path} does not parse as YAML{where} ({problem}).") from None
 
 
 def reference(preset: str | None = None) -> Config:

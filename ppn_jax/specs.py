@@ -21,18 +21,49 @@ from typing import Any
 
 from ppn_jax import tasks
 from ppn_jax.config import (
-    LAYOUT_FIELDS,
-    OPTION_MARKS,
     PPN_DEFAULT_ALPHA_R,
     PRESETS,
     Config,
     ConfigError,
     from_dict,
-    option_mark,
-    read_yaml,
     reference,
     validate,
 )
+from ppn_jax.files import read_yaml
+
+# Fields that, set away from their defaults, mark a run as a variant of the objective: the part they add to a
+# sweep run's name and to its label in the report (each a format string of the field's value, or, for a boolean,
+# the two parts for each value).
+OPTION_MARKS = {
+    "num_envs": ("e{}", "{} envs"),  # LAYOUT_FIELDS: counted from the sweep spec's layout (`options`)
+    "unroll_length": ("n{}", "{}-step segments"),
+    "alpha_v": ("av{:g}", "alpha_v={:g}"),
+    "alpha_r": ("ar{:g}", "alpha_r={:g}"),
+    "depth_weighting": ("realfull", "real state full weight"),
+    "encoder_model_gradients": ("encstop", "no model gradients into the encoder"),
+    "reward_target": ("rstd", "standardised reward target"),
+    "regression_loss": ("{}", "{} loss"),
+    "project_states": ("noproj", "no projection"),
+    "reset_states": ("{}", "reset_states={}"),
+    "std_mode": ("{}std", "{} std"),
+    "network_init": ("{}", "{} init"),
+    "advantage_scope": ("{}adv", "advantages standardised per {}"),
+    "bootstrap_truncation": {False: ("notrunc", "time limits treated as terminations"),
+                             True: ("trunc", "time limits bootstrapped")},
+}
+
+
+# The marks of a run's env layout, which count from its sweep spec's layout rather than from the defaults.
+LAYOUT_FIELDS = ("num_envs", "unroll_length")
+
+
+def option_mark(name: str, value: Any) -> tuple[str, str]:
+    """(the run-name part, the label part) of a field of OPTION_MARKS set to a value."""
+    mark = OPTION_MARKS[name]
+    if isinstance(mark, dict):  # a boolean that a preset may set either way
+        return mark[value]
+    return mark[0].format(value), mark[1].format(value)
+
 
 SPEC_KEYS = ("name", "results", "runs_dir", "share_programs", "ablation", "preset", "common", "tasks", "variants",
              "runs")

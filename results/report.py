@@ -15,8 +15,9 @@ import sys
 from typing import Any
 
 from ppn_jax import analysis, config
-from ppn_jax.config import LAYOUT_FIELDS, option_mark
 from ppn_jax.errors import CommandParser
+from ppn_jax.files import read_yaml
+from ppn_jax.specs import LAYOUT_FIELDS, option_mark
 
 PAGE_COMMAND = "python results/report.py"
 
@@ -49,7 +50,7 @@ def load_notes(results_dir: str) -> dict[str, Any]:
     path = os.path.join(results_dir, REPORT_NOTES)
     if not os.path.exists(path):
         return {}
-    return config.read_yaml(path, "report notes") or {}
+    return read_yaml(path, "report notes") or {}
 
 
 def _p(value: float | None) -> str:
