@@ -15,11 +15,11 @@ paper: |
 paper_after: |
   PPN is ahead of PPO2 significantly on ant (d=2) and swimmer (d=1), level on halfcheetah, humanoid (d=2) and
   inverted_pendulum (all at its cap), behind in mean within noise on walker2d and inverted_double_pendulum, and
-  behind significantly on hopper, at both depths, and on humanoid at d=1. The hopper section below finds what
-  explains the hopper gap: the real state's weight in PPN's per-depth averages, and the value loss (with
+  behind significantly on hopper, at both depths, and on humanoid at d=1. The [hopper page](results/hopper_gap.md)
+  finds what explains the hopper gap: the real state's weight in PPN's per-depth averages, and the value loss (with
   baselines' squared value loss, which the paper's PPO2 most likely kept, PPN d=2 is ahead of PPO2 on hopper, as
   in the paper, at 10 seeds at the edge of significance). With the real state's terms at full weight (the
-  baseline section's variant row), PPN d=2 is behind PPO2 significantly on none of the eight tasks, and ahead
+  baseline page's variant row), PPN d=2 is behind PPO2 significantly on none of the eight tasks, and ahead
   significantly on ant and swimmer and at the edge of significance on humanoid.
 gym_paper: |
   The same comparison on Gymnasium's own -v4 tasks, the successors of the paper's -v2 tasks (same models,
@@ -55,7 +55,7 @@ calibration_after: |
   CleanRL's: most seeds end at or near the episode's cap of 1000, and every seed's deterministic evaluation
   reaches it. Swimmer misses baselines' figure, on Gymnasium's own solver
   settings as on newton4 (the ladder's solver row is level), so the solver is not the cause. CleanRL's own
-  script, run by us on Gymnasium's CPU swimmer in float64 (its section below, 3 seeds), ends above our 64 x 32
+  script, run by us on Gymnasium's CPU swimmer in float64 (its own page, 3 seeds), ends above our 64 x 32
   runs and below baselines' figure; our PPO2 with the same 2048 samples per iteration stepped as 8 envs x 256
   steps (15 seeds) ends within its spread and significantly above 64 x 32. So the layout is what holds our
   swimmer back there, likely through GAE: with 32-step segments of a 1000-step episode it bootstraps from the
@@ -112,7 +112,7 @@ experiments:
       network, same loop) against PPN at depth 1 and 2 on the eight tasks. The optional row "PPO2 (baselines net)"
       is PPO2 with OpenAI baselines' separate 64x64 tanh actor and critic instead of PPN's network. The optional
       row "PPN d=2 (real state full weight)" is the variant that closes the hopper gap (`depth_weighting:
-      real_state_full`, the hopper section below), same seeds and settings otherwise.
+      real_state_full`, the hopper page), same seeds and settings otherwise.
     commands:
       - python -m ppn_jax.sweep configs/sweeps/baseline.yaml
       - python -m ppn_jax.sweep configs/sweeps/baseline_network.yaml
@@ -134,7 +134,7 @@ experiments:
       on inverted_double_pendulum it is ahead of PPO2 and of PPN d=2 in mean with a smaller spread, neither
       significantly with 5 seeds; on swimmer it is ahead of PPO2 significantly and of PPN d=2 in mean, level
       with PPN d=1. On hopper, at 15 seeds, it is level with PPO2 and significantly ahead of PPN d=2, as the
-      hopper section's 10 seeds of the same variant are; its seeds spread wider than there (a few end far below
+      hopper page's 10 seeds of the same variant are; its seeds spread wider than there (a few end far below
       the rest). On walker2d, at 15 seeds, it is between PPN d=2 and PPO2 in mean, level with both; its seeds
       0-4 were its steadiest, and seeds 5-14 spread as wide as the other rows. On halfcheetah, at 15 seeds, it is
       behind PPO2 and PPN d=2 in mean, level with both, which are level with each other; its seeds 5-9 spread
