@@ -431,7 +431,7 @@ experiments:
       gym/InvertedDoublePendulum-v4: CPU (2 cores) with jax 0.10.2, mujoco and mujoco-mjx 4.2.0 and gymnasium
       1.4.0, one program each (15 agents), as were swimmer on Gymnasium's own solver settings (5 agents), in
       the 8 x 256 layout (seeds 0-2, 3-4 and 5-14, as three parts of one run) and hopper in the 1 x 2048 layout
-      (5 agents, 49 min of training). Walker2d's, halfcheetah's and swimmer's PPO2 and PPN on PPN's network: H200
+      (seeds 0-4 and 5-14 as two parts of one run: 49 and 84 min of training). Walker2d's, halfcheetah's and swimmer's PPO2 and PPN on PPN's network: H200
       with the same versions, one program of 35 agents per task (training 6m38s, 3m18s and 4m42s after compiles
       of 105 s, 59 s and 75 s).
   cleanrl:
