@@ -9,6 +9,7 @@ stays, `NonFiniteError` is raised).
 from __future__ import annotations
 
 import concurrent.futures
+import functools
 import os
 import time
 from collections.abc import Callable
@@ -52,7 +53,7 @@ class ChunkEnd(NamedTuple):
     iteration: int  # iterations trained so far
     env_steps: int  # env steps per agent so far
     rows: list  # this chunk's metric rows, one per iteration and seed, as metrics.jsonl holds them
-    state: Any  # the run's training state, leaves [seeds, ...] (`params["net"]` are the network's parameters)
+    state: Callable[[], Any]  # the run's training state, leaves [seeds, ...] (`params["net"]`: the network's)
 
 
 Callback = Callable[[ChunkEnd], Any]  # returns False to stop the run after this chunk
@@ -272,10 +273,16 @@ def _train(trainer: Trainer, configs: list[Config], run_dirs: list[str], layout,
                 f"iteration {done.iteration}." if healthy else ""), failed[0].run_dir)
 
     def call_back(done: _ChunkDone) -> None:
-        whole = shared(state) if callbacks else None
+        whole = []  # the state on the host, copied once a callback asks for it (a deadline never does)
+
+        def run_state(m: _Member):
+            whole[:] = whole or [shared(state)]
+            return m.take(whole[0])
+
         for m in members:
             end = ChunkEnd(m.run_dir, done.iteration, done.iteration * lead.batch_size,
-                           m.rows[-(done.iteration - done.first_iteration) * m.config.seeds:], m.take(whole))
+                           m.rows[-(done.iteration - done.first_iteration) * m.config.seeds:],
+                           functools.partial(run_state, m))
             if any([callback(end) is False for callback in callbacks]) and not stop.signal_name:
                 stop.signal_name = "a callback"
 

@@ -19,7 +19,7 @@ def test_callbacks_see_every_chunk_and_one_can_stop_the_run_which_then_resumes_e
 
     def record(end):
         seen.append((end.iteration, end.env_steps, len(end.rows), {r["seed"] for r in end.rows}))
-        assert jax.tree.leaves(end.state.params["net"])[0].shape[0] == 2  # the run's seeds first
+        assert jax.tree.leaves(end.state().params["net"])[0].shape[0] == 2  # the run's seeds first
 
     summary = train_run(TOY.replace(run_dir=str(tmp_path), run_name="whole"), callbacks=(record,))
     assert seen == [(5, 5 * 512, 10, {0, 1}), (10, 10 * 512, 10, {0, 1}), (15, 15 * 512, 10, {0, 1})]
