@@ -32,13 +32,15 @@ import numpy as np
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 sys.path.insert(0, ROOT)
 
-from ppn_jax import CPU_SCHEDULER_FLAG, Config, envs, make_train, parallel, tasks  # noqa: E402
+from ppn_jax import Config, envs, make_train, parallel, tasks  # noqa: E402
+from ppn_jax.process import CPU_SCHEDULER_FLAG  # noqa: E402
 
 SETTINGS = {"paper": dict(num_envs=64, seeds=15), "throughput": dict(num_envs=4096, seeds=1)}
 
 
 def given_xla_flags() -> str:
-    """XLA_FLAGS as the user set them: without the CPU scheduler flag that importing ppn_jax adds to every run."""
+    """XLA_FLAGS as the user set them: without the CPU scheduler flag that ppn_jax adds to every run
+    (`prepare_process`)."""
     return " ".join(f for f in os.environ.get("XLA_FLAGS", "").split() if not f.startswith(CPU_SCHEDULER_FLAG))
 
 

@@ -4,19 +4,6 @@ The public API is imported lazily, so that the command can check its arguments b
 """
 
 import importlib
-import os
-
-# jaxlib 0.10's CPU LAPACK kernels (the Cholesky of MJX's constraint solver) split a large batch of matrices over
-# XLA's intra-op thread pool and wait for it from a thread of that pool. XLA's concurrency-optimised scheduler can
-# start as many such calls at once as the pool has threads, and then every thread waits forever (a deadlock that
-# tests/test_cpu_scheduler.py reproduces). The flag only changes CPU compilation, and only takes effect if set
-# before JAX starts its CPU backend.
-CPU_SCHEDULER_FLAG = "--xla_cpu_enable_concurrency_optimized_scheduler"
-if CPU_SCHEDULER_FLAG not in os.environ.get("XLA_FLAGS", ""):
-    os.environ["XLA_FLAGS"] = f"{os.environ.get('XLA_FLAGS', '')} {CPU_SCHEDULER_FLAG}=false".strip()
-
-# MuJoCo picks its GL backend when first imported; headless machines (servers, Colab) need EGL, a GPU's or Mesa's.
-os.environ.setdefault("MUJOCO_GL", "egl")
 
 _API = {
     "Config": "ppn_jax.config",
@@ -40,6 +27,7 @@ _API = {
     "Network": "ppn_jax.networks",
     "PPNModel": "ppn_jax.networks",
     "network_from_module": "ppn_jax.networks",
+    "prepare_process": "ppn_jax.process",
 }
 
 __all__ = sorted(_API)

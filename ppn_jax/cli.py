@@ -33,6 +33,7 @@ from ppn_jax.config import (
 )
 from ppn_jax.distributed import Placement, placement
 from ppn_jax.errors import CommandParser
+from ppn_jax.process import prepare_process
 from ppn_jax.rundir import RunDirError, holds_run, resume_config
 from ppn_jax.runlog import CURVE_FILE, count, run_path, strict
 from ppn_jax.tasks import listing
@@ -157,6 +158,7 @@ def entry() -> NoReturn:
 
 
 def main(argv: list[str] | None = None) -> int:
+    prepare_process()
     argv = sys.argv[1:] if argv is None else argv
     if "--list_tasks" in argv:
         print(listing())

@@ -21,6 +21,7 @@ import time
 
 from ppn_jax.distributed import ENV_ADDRESS, ENV_COUNT, ENV_ID
 from ppn_jax.errors import CommandParser
+from ppn_jax.process import prepare_process
 
 
 def free_port() -> int:
@@ -44,6 +45,7 @@ def _stop(processes: list[subprocess.Popen], sig: int) -> None:
 
 
 def main(argv: list[str] | None = None) -> int:
+    prepare_process()  # the processes it starts inherit the settings
     parser = CommandParser(prog="python -m ppn_jax.launch", description=__doc__.split("\n\n")[0])
     parser.add_argument("--processes", type=int, required=True, help="how many processes to start")
     parser.add_argument("--devices_per_process", type=int, default=None,

@@ -17,6 +17,7 @@ import numpy as np
 from ppn_jax import checkpoint, distribution, normalize
 from ppn_jax.config import Config, ConfigError, from_dict, validate
 from ppn_jax.networks import Network, act, make_network
+from ppn_jax.process import prepare_process
 from ppn_jax.rundir import saved_config
 
 
@@ -51,6 +52,7 @@ def load_agents(run_dir: str, iteration: int | None = None, network: Network | N
     Raises ConfigError / CheckpointError with one sentence. The newest checkpoint of a run still training may be
     rotated away while it is read: then the newest one after it is read instead. network: the `Network` of your
     own that the run trained (`make_train(config, network=...)`); default: the one its config names."""
+    prepare_process()
     saved_config(run_dir)  # a clear sentence for a folder that is no run directory
     if iteration is not None:
         return _load_agents(run_dir, iteration, network)

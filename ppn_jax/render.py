@@ -1,7 +1,7 @@
 """Episodes drawn: one deterministic episode's MJX states, as brax's HTML viewer or an MP4 through MuJoCo's renderer.
 
-MuJoCo picks its GL backend when it is first imported, so `ppn_jax` sets MUJOCO_GL=egl (unless set) on import,
-before anything imports mujoco: headless machines (servers, Colab) have EGL, a GPU's or Mesa's, and no display.
+MuJoCo picks its GL backend when it is first imported, so `process.prepare_process` sets MUJOCO_GL=egl (unless
+set) before ppn_jax imports mujoco: headless machines (servers, Colab) have EGL, a GPU's or Mesa's, and no display.
 """
 
 from __future__ import annotations

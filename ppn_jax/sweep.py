@@ -38,6 +38,7 @@ from ppn_jax.config import (
     to_dict,
 )
 from ppn_jax.errors import CommandParser
+from ppn_jax.process import prepare_process
 from ppn_jax.program import program_key
 
 
@@ -244,6 +245,7 @@ def run_sweep(spec: dict[str, Any], configs: list[Config], minutes: float | None
 
 
 def main(argv: list[str] | None = None) -> int:
+    prepare_process()
     parser = CommandParser(prog="python -m ppn_jax.sweep", description="Run or continue a sweep.")
     parser.add_argument("spec")
     parser.add_argument("--minutes", type=float, default=None, help="stop (with a checkpoint) after this long")

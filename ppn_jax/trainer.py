@@ -18,6 +18,7 @@ from flax import struct
 from ppn_jax import distribution, envs, losses, normalize, rollout, targets, tasks
 from ppn_jax.config import Config, ConfigError, validate
 from ppn_jax.networks import Network, make_network, observe
+from ppn_jax.process import prepare_process
 from ppn_jax.program import HyperParams, check_shareable, hyperparams, program_shape
 
 
@@ -119,6 +120,7 @@ def make_train(config: Config, shared_with: tuple[Config, ...] = (), env: Any = 
     `Env` interface to train on instead of the task `config.task` names (which is then only the run's label).
     `network`: a `Network` of your own (`networks.network_from_module`) in place of the one `config.network`
     names; its parameters start from its own `init`, so `network_init` does not apply to it."""
+    prepare_process()
     own_env = env is not None
     for one in (config, *shared_with):
         validate(one, own_env=own_env)

@@ -255,23 +255,21 @@ def strongest_ppo2(results: list[dict[str, Any]], task: str) -> dict[str, Any] |
 
 
 def claim_table(results: list[dict[str, Any]]) -> list[str]:
-    """Per Gymnasium task: every PPN run (the paper's settings, and baselines' configuration on PPN's network)
+    """Per Gymnasium task: PPN d=1, d=2 and its best variant at the paper's settings (the Gymnasium baseline's runs)
     against the strongest PPO2 found for it (`strongest_ppo2`), with Welch's p and whether PPN is ahead, level or
-    behind at p < 0.05."""
+    behind at p < 0.05. PPN in baselines' configuration has its own table (`same_network_table`)."""
     out = ["| task | PPN | seeds | return | strongest PPO2 | seeds | return | p | PPN is |",
            "| --- | --- | ---: | ---: | --- | ---: | ---: | ---: | --- |"]
     for task in sorted({r["task"] for r in results if r["experiment"] in (CALIBRATION_EXPERIMENT, GYM_EXPERIMENT)
                         and r["task"].split(":")[0] in GYM_PAPER_TASKS},
                        key=lambda t: list(GYM_PAPER_TASKS).index(t.split(":")[0])):
         ppo2 = strongest_ppo2(results, task)
-        ppn = [r for r in results if r["task"] == task and r["algo"] == "ppn" and (
-            r["experiment"] == CALIBRATION_EXPERIMENT or (r["experiment"] == GYM_EXPERIMENT and not r.get("options")))]
+        ppn = [r for r in results if r["task"] == task and r["algo"] == "ppn" and r["experiment"] == GYM_EXPERIMENT]
         if ppo2 is None or not ppn:
             continue
         name = GYM_PAPER_TASKS[task.split(":")[0]]
-        for r in sorted(ppn, key=lambda r: (r["experiment"] != GYM_EXPERIMENT, r["depth"])):
-            settings = "the paper's settings" if r["experiment"] == GYM_EXPERIMENT else (
-                "baselines' configuration with " + _change(r))
+        for r in sorted(ppn, key=lambda r: (bool(r.get("options")), r["depth"])):
+            settings = "the paper's settings" + (f" with {_change(r)}" if _change(r) else "")
             out.append(_versus_row(name, f"d={r['depth']}, {settings}", r, ppo2))
     return out + [""] if len(out) > 2 else []
 

@@ -24,6 +24,8 @@ import tempfile
 
 import pytest
 
+from ppn_jax.process import prepare_process
+
 if "JAX_COMPILATION_CACHE_DIR" not in os.environ:  # set before jax is imported; subprocesses inherit it
     _cache = tempfile.mkdtemp(prefix="ppn_jax_tests_xla_cache_")
     atexit.register(shutil.rmtree, _cache, ignore_errors=True)
@@ -33,6 +35,7 @@ if "JAX_COMPILATION_CACHE_DIR" not in os.environ:  # set before jax is imported;
                       JAX_PERSISTENT_CACHE_MIN_ENTRY_SIZE_BYTES="0", JAX_COMPILATION_CACHE_MAX_SIZE=str(16 << 30),
                       # two workers on one GPU must not each take 75% of its memory up front
                       XLA_PYTHON_CLIENT_PREALLOCATE="false")
+prepare_process()  # as the commands do, before anything starts JAX or imports mujoco
 QUICK_COMPILE = os.environ.setdefault("PPN_JAX_TEST_XLA_FLAGS",
                                      "--xla_backend_optimization_level=0 --xla_cpu_use_fusion_emitters=false")
 if QUICK_COMPILE not in os.environ.get("XLA_FLAGS", ""):  # the controller; workers and subprocesses inherit it

@@ -1,6 +1,6 @@
-"""The CPU hang that ppn_jax/__init__.py's XLA flag avoids: two independent Cholesky calls on batches of 1280
-matrices (as MJX's solver makes for 20 agents x 64 envs) hang on a 2-core CPU under XLA's concurrency-optimised
-scheduler. Run in a subprocess, because the flag must be set before JAX starts its CPU backend."""
+"""The CPU hang that the XLA flag of `ppn_jax.process.prepare_process` avoids: two independent Cholesky calls on
+batches of 1280 matrices (as MJX's solver makes for 20 agents x 64 envs) hang on a 2-core CPU under XLA's
+concurrency-optimised scheduler. Run in a subprocess, because the flag must be set before JAX starts its CPU backend."""
 
 import subprocess
 import sys
@@ -22,6 +22,19 @@ PROGRAM = textwrap.dedent("""
     """)
 
 
-def test_concurrent_batched_cholesky_finishes_after_importing_ppn_jax():
-    program = PROGRAM.format(setup="import ppn_jax  # noqa: F401  (sets the scheduler flag)")
+def test_concurrent_batched_cholesky_finishes_after_prepare_process():
+    program = PROGRAM.format(setup="import ppn_jax; ppn_jax.prepare_process()")
+    subprocess.run([sys.executable, "-c", program], timeout=120, check=True, env={"PATH": "", "JAX_PLATFORMS": "cpu"})
+
+
+def test_importing_ppn_jax_changes_no_environment_variable():
+    program = textwrap.dedent("""
+        import os
+        import jax, mujoco, brax, orbax.checkpoint  # noqa: F401, E401  (jax sets two variables of its own)
+        before = dict(os.environ)
+        import ppn_jax, ppn_jax.cli, ppn_jax.runner, ppn_jax.sweep, ppn_jax.evaluate  # noqa: F401, E401
+        assert dict(os.environ) == before, set(os.environ.items()) ^ set(before.items())
+        ppn_jax.make_train  # noqa: B018  (the lazy API loads without setting anything either)
+        assert dict(os.environ) == before
+        """)
     subprocess.run([sys.executable, "-c", program], timeout=120, check=True, env={"PATH": "", "JAX_PLATFORMS": "cpu"})

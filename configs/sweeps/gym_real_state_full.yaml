@@ -1,0 +1,10 @@
+# The Gymnasium baseline comparison's variant row: PPN d=2 with the real state's terms at full weight and the
+# deeper terms averaged (depth_weighting: real_state_full), the best PPN variant of the baseline experiment, on
+# Gymnasium's own -v4 tasks; same settings as gym_baseline otherwise. Its results join that experiment's tables
+# (same name), where each run is tested against that task's PPO2 and PPN d=2.
+name: gym_baseline
+common: {total_steps: 1000000, seeds: 15, eval_episodes: 10, algo: ppn, depth: 2, depth_weighting: real_state_full}
+tasks: [gym/InvertedPendulum-v4:newton4, gym/Hopper-v4:newton4, gym/Walker2d-v4:newton4, gym/Swimmer-v4:newton4,
+        gym/HalfCheetah-v4:newton4, gym/Humanoid-v4:newton4, gym/Ant-v4:newton4]
+runs:
+  - {task: "gym/InvertedDoublePendulum-v4:newton4", seeds: 5}
