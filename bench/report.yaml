@@ -312,7 +312,7 @@ levers: |
      while the device stood idle. Now, once the first chunk is dispatched, the main thread traces and lowers the
      program for stand-ins of the final state (arrays of its shapes and dtypes, taken as the final state is
      taken), and XLA compiles it on a thread of its own while the chunks train; the evaluation at the end waits for
-     that compile where it has not finished (`evaluate.compile_seeds_beside`). Predicted: on a GPU, where the host
+     that compile where it has not finished (`evaluate.begin_run_seeds_compile`). Predicted: on a GPU, where the host
      waits while the chunks train, the evaluation's compile leaves the end of every first start; on a CPU, where
      compile and training share the cores, the compile's time moves into training and little is gained. The same
      program evaluates the same arguments, so the same results; the test suite checks that the evaluation finds

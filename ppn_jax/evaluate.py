@@ -139,7 +139,7 @@ def run_seeds(env, net: Network, params, obs_stats, log_std, obs_clip, seeds, **
 
     The program is kept per (env, net, options, argument shapes and shardings): the runs of one shared training
     program, or of one task and depth in a sweep's ablation, evaluate with one compilation (minutes saved on an MJX
-    task), and one that `compile_seeds_beside` began is waited for rather than compiled again."""
+    task), and one that `begin_run_seeds_compile` began is waited for rather than compiled again."""
     call = _seeds_call(env, net, (params, obs_stats, log_std, obs_clip, seeds), episode_options)
     program = _PROGRAMS.get(call.signature)
     if isinstance(program, concurrent.futures.Future):
@@ -151,8 +151,8 @@ def run_seeds(env, net: Network, params, obs_stats, log_std, obs_clip, seeds, **
     return parallel.to_host(program.call(*call.args))
 
 
-def compile_seeds_beside(pool: concurrent.futures.Executor, env, net: Network, params, obs_stats, log_std, obs_clip,
-                         seeds, **episode_options) -> None:
+def begin_run_seeds_compile(pool: concurrent.futures.Executor, env, net: Network, params, obs_stats, log_std, obs_clip,
+                            seeds, **episode_options) -> None:
     """Begin `run_seeds`' program for arguments like these (the same pytrees, shapes, dtypes and placement; their
     values are not read): traced and lowered on this thread, under its JAX settings, then compiled by XLA on
     `pool`, which holds no Python lock meanwhile. A later `run_seeds` with such arguments waits for that compile;
@@ -255,7 +255,7 @@ def _evaluation_args(config: Config, state) -> dict:
 
 
 def compile_final_evaluations(pool: concurrent.futures.Executor, trainer, members: list, state) -> None:
-    """Begin the final evaluations' programs (`compile_seeds_beside`) while training runs, for stand-ins of the runs'
+    """Begin the final evaluations' programs (`begin_run_seeds_compile`) while training runs, for stand-ins of the runs'
     final states: arrays of ones of the shapes and dtypes of `state`'s evaluated part, taken by each of `members`
     (the runner's runs: `.config`, `.take`) as the runner takes the final state, so that the evaluation finds them
     under its own arguments."""
@@ -265,7 +265,7 @@ def compile_final_evaluations(pool: concurrent.futures.Executor, trainer, member
     stand_in = jax.tree.map(lambda x: np.ones(x.shape, x.dtype), part)  # ones: the log-std schedule divides by one
     for m in members:
         if m.config.eval_episodes:
-            compile_seeds_beside(pool, trainer.env, trainer.network, **_evaluation_args(m.config, m.take(stand_in)))
+            begin_run_seeds_compile(pool, trainer.env, trainer.network, **_evaluation_args(m.config, m.take(stand_in)))
 
 
 def main(argv: list[str] | None = None) -> int:

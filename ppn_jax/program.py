@@ -15,71 +15,51 @@ import numpy as np
 
 from ppn_jax.config import FIELDS, Config, ConfigError, field_kind
 
+# The traced fields, each carried as a float32 scalar under its own name; the schema's kinds decide which they are.
+TRACED_FIELDS = tuple(name for name in FIELDS if field_kind(name) == "traced")
 
-class HyperParams(typing.NamedTuple):
-    """The traced fields as float32 scalars, and the variant fields as the loss reads them: carried in the training
-    state, so a vmapped run may vary them per agent without recompiling."""
+# What a traced field left as None stands for.
+TRACED_DEFAULTS = {
+    "value_clip_eps": lambda c: c.clip_eps if c.value_clip_eps is None else c.value_clip_eps,
+    "reward_clip_eps": lambda c: c.clip_eps if c.reward_clip_eps is None else c.reward_clip_eps,
+    "alpha_r": lambda c: c.reward_coef,  # PPO2's is 0, PPN's defaults to PPN_DEFAULT_ALPHA_R
+}
 
-    learning_rate: Any
-    max_grad_norm: Any
-    gamma: Any
-    gae_lambda: Any
-    clip_eps: Any
-    value_clip_eps: Any
-    reward_clip_eps: Any
-    alpha_v: Any
-    alpha_r: Any
-    alpha_h: Any
-    sigma_start: Any
-    sigma_end: Any
-    init_log_std: Any
-    obs_clip: Any
-    reward_clip: Any
-    total_steps: Any  # the schedules' length, in env steps
-    d_pi: Any  # int32: policy terms at depths i < d_pi
-    d_v: Any  # int32: value terms at depths i <= d_v
-    d_r: Any  # int32: reward terms at depths i < d_r
-    clip_heads: Any  # bool: value and reward heads clipped (not the 'none' scheme)
-    ungrounded: Any  # bool: clip around the old parameters' depth rollout
-    real_state_full: Any  # bool: depth_weighting 'real_state_full'
-    encoder_model_gradients: Any  # bool: depth >= 1 terms train the encoder
-    standardize_reward_target: Any  # bool: reward_target 'standardized'
-    learned_std: Any  # bool: std_mode 'learned' (else the schedule)
-    huber: Any  # bool: regression_loss 'huber' (else squared)
-    bootstrap_truncation: Any  # bool: a time-limit cut bootstraps (else it ends the return)
-    minibatch_advantages: Any  # bool: advantage_scope 'minibatch' (else 'batch')
-    orthogonal_init: Any  # bool: network_init 'orthogonal' (else 'lecun')
-    num_iterations: Any  # the run's iterations (total_steps rounded up to whole chunks), for the learning rate
+# The variant fields as the loss and the update read them, each with its dtype.
+VARIANT_READINGS = {
+    "d_pi": (np.int32, lambda c: c.depths[0]),  # policy terms at depths i < d_pi
+    "d_v": (np.int32, lambda c: c.depths[1]),  # value terms at depths i <= d_v
+    "d_r": (np.int32, lambda c: c.depths[2]),  # reward terms at depths i < d_r
+    "clip_heads": (np.bool_, lambda c: c.clipping != "none"),  # value and reward heads clipped
+    "ungrounded": (np.bool_, lambda c: c.clipping == "ungrounded"),  # clip around the old parameters' rollout
+    "real_state_full": (np.bool_, lambda c: c.depth_weighting == "real_state_full"),
+    "encoder_model_gradients": (np.bool_, lambda c: c.encoder_model_gradients),  # depth >= 1 terms train it
+    "standardize_reward_target": (np.bool_, lambda c: c.reward_target == "standardized"),
+    "learned_std": (np.bool_, lambda c: c.std_mode == "learned"),  # else the schedule
+    "huber": (np.bool_, lambda c: c.regression_loss == "huber"),  # else squared
+    "bootstrap_truncation": (np.bool_, lambda c: c.bootstrap_truncation),  # else a time-limit cut ends the return
+    "minibatch_advantages": (np.bool_, lambda c: c.advantage_scope == "minibatch"),  # else 'batch'
+    "orthogonal_init": (np.bool_, lambda c: c.network_init == "orthogonal"),  # else 'lecun'
+}
 
+# Config properties the program reads as numbers: the run's iterations (total_steps rounded up to whole chunks),
+# for the learning rate's annealing.
+DERIVED = {"num_iterations": lambda c: c.num_iterations}
 
-VARIANT_HYPERPARAMS = ("d_pi", "d_v", "d_r", "clip_heads", "ungrounded", "real_state_full", "encoder_model_gradients",
-                       "standardize_reward_target", "learned_std", "huber", "bootstrap_truncation",
-                       "minibatch_advantages", "orthogonal_init")
-# Readings of a config property rather than of a field.
-DERIVED_HYPERPARAMS = ("num_iterations",)
+# Carried in the training state, so a vmapped run may vary them per agent without recompiling.
+HyperParams = typing.NamedTuple("HyperParams", [(name, Any) for name in (*TRACED_FIELDS, *VARIANT_READINGS, *DERIVED)])
+HyperParams.__doc__ = """The traced fields (TRACED_FIELDS), the variant fields' readings (VARIANT_READINGS) and the
+derived numbers (DERIVED) of one agent as scalars."""
 
 
 def hyperparams(config: Config) -> HyperParams:
-    """The config's traced fields and variant readings as float32, int32 and bool scalars (numpy: made on the host,
-    they become a program's arguments without compiling anything)."""
-    # The traced and derived numbers in float32: the schedules divide by total_steps and num_iterations in float32.
-    values = {name: getattr(config, name) for name in HyperParams._fields if name not in VARIANT_HYPERPARAMS}
-    values["value_clip_eps"] = config.clip_eps if config.value_clip_eps is None else config.value_clip_eps
-    values["reward_clip_eps"] = config.clip_eps if config.reward_clip_eps is None else config.reward_clip_eps
-    values["alpha_r"] = config.reward_coef
-    values = {name: np.float32(value) for name, value in values.items()}
-    d_pi, d_v, d_r = config.depths
-    values.update(d_pi=np.int32(d_pi), d_v=np.int32(d_v), d_r=np.int32(d_r),
-                  clip_heads=np.bool_(config.clipping != "none"),
-                  ungrounded=np.bool_(config.clipping == "ungrounded"),
-                  real_state_full=np.bool_(config.depth_weighting == "real_state_full"),
-                  encoder_model_gradients=np.bool_(config.encoder_model_gradients),
-                  standardize_reward_target=np.bool_(config.reward_target == "standardized"),
-                  learned_std=np.bool_(config.std_mode == "learned"),
-                  huber=np.bool_(config.regression_loss == "huber"),
-                  bootstrap_truncation=np.bool_(config.bootstrap_truncation),
-                  minibatch_advantages=np.bool_(config.advantage_scope == "minibatch"),
-                  orthogonal_init=np.bool_(config.network_init == "orthogonal"))
+    """The config's traced fields, variant readings and derived numbers as float32, int32 and bool scalars (numpy:
+    made on the host, they become a program's arguments without compiling anything). The numbers are float32: the
+    schedules divide by total_steps and num_iterations in float32."""
+    values = {name: np.float32(TRACED_DEFAULTS.get(name, lambda c, n=name: getattr(c, n))(config))
+              for name in TRACED_FIELDS}
+    values.update({name: dtype(read(config)) for name, (dtype, read) in VARIANT_READINGS.items()})
+    values.update({name: np.float32(read(config)) for name, read in DERIVED.items()})
     return HyperParams(**values)
 
 

@@ -151,7 +151,7 @@ def train_runs(configs: list[Config], resume_dirs: list[str | None] | None = Non
         try:
             timing = _report_start(start, set_up, start_state, configs)
             return _train(trainer, configs, run_dirs, layout, start_state.state, start_state.iteration,
-                          start_state.alongside, timing, stop, callbacks)
+                          start_state.training_program, timing, stop, callbacks)
         except BaseException as e:
             if not OutOfMemory.matches(e):
                 raise
@@ -168,15 +168,15 @@ def _report_start(start: float, set_up: dict, start_state: starts.Start, configs
     """The "compiled in" line: the start's seconds by part (the task; the restore or the init program; the training
     program's trace and XLA's compile or cache read; "other" for checks, locks and config files), and the init
     program's XLA compile on its own thread beside them."""
-    compiled: compiling.Compiled = start_state.alongside
+    compiled: compiling.Compiled = start_state.training_program
     compile_s = time.time() - start
     parts = {**set_up, "trace": compiled.trace_s, "xla": compiled.xla_s}
     parts["other"] = compile_s - sum(parts.values())
-    alongside = (f"; the init program's XLA compile {start_state.init_xla_s:.1f}s alongside"
+    init_beside = (f"; the init program's XLA compile {start_state.init_xla_s:.1f}s alongside"
                  if start_state.init_xla_s else "")
     lead = configs[0]
     say(f"compiled in {compile_s:.1f}s (task {parts['task']:.1f}s, init {parts['init']:.1f}s, tracing "
-        f"{parts['trace']:.1f}s, XLA {parts['xla']:.1f}s, other {parts['other']:.1f}s{alongside}); "
+        f"{parts['trace']:.1f}s, XLA {parts['xla']:.1f}s, other {parts['other']:.1f}s{init_beside}); "
         f"{lead.num_iterations} iterations of {lead.batch_size} steps x "
         f"{runlog.count(sum(c.seeds for c in configs), 'agent')}")
     return runlog.StartTiming(compile_s, {name: round(seconds, 2) for name, seconds in parts.items()},

@@ -333,9 +333,12 @@ experiments:
     title: "The baseline comparison on Gymnasium's tasks"
     question: |
       PPO2, PPN d=1 and PPN d=2 on the `gym/` tasks (each as its `:newton4` variant), 15 seeds (5 on
-      InvertedDoublePendulum), 1M steps, the paper's settings.
+      InvertedDoublePendulum), 1M steps, the paper's settings. The variant row "PPN d=2 (real state full weight)"
+      is the baseline experiment's best PPN variant (`depth_weighting: real_state_full`), same seeds and settings
+      otherwise.
     commands:
       - python -m ppn_jax.sweep configs/sweeps/gym_baseline.yaml
+      - python -m ppn_jax.sweep configs/sweeps/gym_real_state_full.yaml
     machines: >-
       gym/InvertedPendulum-v4 and gym/InvertedDoublePendulum-v4: CPU (2 cores) with jax 0.10.2, mujoco and
       mujoco-mjx 4.1.0 and gymnasium 1.4.0, each task's three runs in one program (45 and 15 agents).

@@ -95,10 +95,17 @@ def test_the_baselines_configs_are_the_preset_on_each_task():
                                                     "InvertedPendulum", "InvertedDoublePendulum")}
 
 
-def test_traced_fields_and_the_readings_are_exactly_the_hyperparameters():
+def test_the_hyperparameters_are_the_traced_fields_and_the_readings_of_every_variant_field():
     traced = {name for name in cfg.FIELDS if cfg.field_kind(name) == "traced"}
-    readings = set(program.VARIANT_HYPERPARAMS) | set(program.DERIVED_HYPERPARAMS)
-    assert traced | readings == set(program.HyperParams._fields)
+    assert set(program.HyperParams._fields) == traced | set(program.VARIANT_READINGS) | set(program.DERIVED)
+    # every variant field changes some reading (algo and depth through d_pi, d_v, d_r)
+    base = cfg.Config()
+    unchosen = {"depth": 5, "d_pi": 3, "d_v": 1, "d_r": 4, "bootstrap_truncation": False,
+                "encoder_model_gradients": False}
+    for name in (n for n in cfg.FIELDS if cfg.field_kind(n) == "variant"):
+        value = unchosen[name] if name in unchosen else next(
+            v for v in cfg.FIELDS[name].metadata["choices"] if v != getattr(base, name))
+        assert program.hyperparams(base.replace(**{name: value})) != program.hyperparams(base), name
     hp = program.hyperparams(cfg.Config(depth=3, d_v=1, clipping="ungrounded"))
     assert (int(hp.d_pi), int(hp.d_v), int(hp.d_r), bool(hp.clip_heads), bool(hp.ungrounded)) == (3, 1, 3, True, True)
 

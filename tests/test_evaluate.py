@@ -116,8 +116,8 @@ def test_the_final_evaluation_compiles_while_training_under_the_arguments_it_is_
     from ppn_jax.runner import train_runs
 
     begun = []
-    real_begin = evaluate.compile_seeds_beside
-    monkeypatch.setattr(evaluate, "compile_seeds_beside", lambda *a, **k: begun.append(1) or real_begin(*a, **k))
+    real_begin = evaluate.begin_run_seeds_compile
+    monkeypatch.setattr(evaluate, "begin_run_seeds_compile", lambda *a, **k: begun.append(1) or real_begin(*a, **k))
     base = Config(task="toy_balance", num_envs=8, num_minibatches=2, unroll_length=16, total_steps=8 * 16 * 3,
                   iterations_per_chunk=1, seeds=2, episode_length=37 + runs, eval_episodes=2, progress=False,
                   run_dir=str(tmp_path))

@@ -324,7 +324,7 @@ def test_shipped_sweep_specs_load():
     assert counts == {"baseline.yaml": 24, "baseline_network.yaml": 8, "clipping.yaml": 16, "depth.yaml": 8,
                       "heads.yaml": 4, "ppn_check.yaml": 4, "smoke.yaml": 3, "hopper_gap.yaml": 28,
                       "baseline_real_state_full.yaml": 14, "more_tasks.yaml": 10, "gym_baseline.yaml": 24,
-                      "gym_real_state_full.yaml": 8, "reset_states.yaml": 8, "calibration.yaml": 40}
+                      "gym_real_state_full.yaml": 14, "reset_states.yaml": 8, "calibration.yaml": 40}
 
 
 def test_variants_sort_with_their_depths_as_numbers():
