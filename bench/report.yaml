@@ -118,7 +118,7 @@ goals:
         XLA_FLAGS). It is a chain of 156,800 minibatch steps (490 iterations x 10 epochs x 32 minibatches), each
         waiting for the one before, and each step's work, 15 agents' updates of 128-wide networks on 64 windows, is
         far too small to fill the card: the time is the chain's length times one step's latency, not the work.
-        XLA's command buffers, the lever aimed at that latency, left training within a few percent (lever 4).
+        XLA's command buffers, the lever aimed at that latency, left training within a few percent (the mechanisms' table).
         Meeting the goal needs fewer sequential steps (larger minibatches or fewer epochs, which change the
         algorithm) or a minibatch step several times faster; the start and the evaluation come on top.
     - what: "compile of one training program, first start"
@@ -129,11 +129,11 @@ goals:
       goal: {at_most: 25}
       why: |
         XLA's compile of the training program alone is above the goal (the table's xla column): the init
-        program's compile already runs beside it (lever 8) and the evaluation's during training (lever 9), and
+        program's compile already runs beside it (the mechanisms' table) and the evaluation's during training (the mechanisms' table), and
         building the task and tracing take a few seconds each, so what is left is the one training program: MJX's
         step inside the rollout's scan, and the loss's forward and backward pass, its depth rollout unrolled, inside
         the minibatch loop.
-        The command-buffer run's shorter compile is mostly the pair's order, not the flag (lever 4).
+        The command-buffer run's shorter compile is mostly the pair's order, not the flag (the mechanisms' table).
     - what: "compile of one training program, cached start"
       file: h100-ant-paper-run.json
       of: starts.cached.compile_s
@@ -144,7 +144,7 @@ goals:
         the trace is read back in a fraction of a second and the task and the init program cost little (the
         cached row's task, init and trace columns); reading XLA's compiled training program back from the
         persistent cache and loading it onto the card (the xla column) takes longer than the goal by itself. On a
-        2-core CPU the same read takes about a second (lever 6), so what holds the goal is loading a large GPU
+        2-core CPU the same read takes about a second (the mechanisms' table), so what holds the goal is loading a large GPU
         executable, not compiling anything: only a smaller training program would load faster.
 runs:
   kernels-NVIDIA_H200-ant-ppn-d2.json: |
@@ -198,7 +198,7 @@ runs:
     of 10 episodes per seed) as one `train.py` command from an empty compilation cache, then a 20,480-step start
     of the same program from the cache it left.
   h100-ant-paper-run-cmdbuf.json: |
-    The same pair under XLA's command buffers, right after the plain pair on the same machine (lever 4).
+    The same pair under XLA's command buffers, right after the plain pair on the same machine (the mechanisms' table).
   h100-ant-scaling.json: |
     `python bench/scaling.py --task ant --num_envs 64 256 1024 4096 16384 --seeds 1 4 16 64 --iterations 2
     --calls 1`, all 21 programs compiled before any was timed. Steps per second grow almost in proportion to the
@@ -211,123 +211,23 @@ runs:
   h200-ant-throughput.json: |
     `python bench/throughput.py --task ant --setting throughput`; brax's PPO was not measured in this run.
 levers: |
-  ## Levers
+  ## Mechanisms and what each measured
 
-  Each measured in one process against the variant without it:
+  Each mechanism below was measured against the same run without it, on one machine; the tables above hold the
+  GPU figures. Opt-in ones change results or their cost, and are off by default.
 
-  1. *Fresh states once per segment* (`reset_states: per_segment`) instead of a fresh reset state for every env at
-     every step: an env that ends restarts from a state drawn when the segment began. Predicted to cut the
-     rollout's overhead by the reset's share; measured in the H100 table (the per-segment row against ppo2). Not
-     exact (an env ending twice in one segment restarts both episodes from one state). Its 1M-step learning check,
-     `python -m ppn_jax.sweep configs/sweeps/reset_states.yaml` (PPO2 and PPN d=2, 5 seeds, against the baseline's
-     runs) on hopper, walker2d and the two pendulums, finds PPN d=2 level with the default on all four and PPO2
-     level on the pendulums but behind on hopper and walker2d (docs/results.md, "Fresh states once per
-     segment"), so it stays opt-in.
-  2. *The depth rollout as straight-line code* (`unroll_depth`, the default): on a GPU each iteration of an XLA
-     while loop ends with a copy of its condition to the host and keeps XLA from fusing across iterations; the
-     loss's depth rollout is such a loop in each of the 320 minibatch steps. Measured in the H100 table (unrolled
-     rows against the loop rows); compile time did not grow with depth.
-  3. *Minibatches gathered by index* (`minibatch_gather: index`): each minibatch step gathers its own samples
-     from the batch instead of each epoch writing a permuted copy of the whole batch of windows first; the same
-     values reach the loss (the test suite checks the runs agree). Predicted: little. The copy moves about 4 x
-     (obs size + S x (action size + 8)) bytes per sample per epoch, for ant at d=10 (S = 11) about 800: read and
-     written at an H100's 3 TB/s, 5 ns per sample over ten epochs, under 1% of PPN d=10's 3 us per sample. It
-     matters only where the batch nearly fills the card's memory. Measured in the "gathered by index" rows.
-  4. *XLA's command buffers* over the loops (`XLA_FLAGS=--xla_gpu_enable_command_buffer=+WHILE,+CONDITIONAL`):
-     a flag, so measured with and without in one process pair on one card; `bench/throughput.py --tag NAME`
-     and `bench/paper_run.py --tag NAME` keep the second run's result apart and record its XLA_FLAGS. Predicted
-     to help the paper setting most, whose 320 small minibatch steps per iteration are launch-bound: the pair of
-     `bench/paper_run.py` commands above measures it on the paper setting's wall time. Measured on an H100 (the two
-     paper-run tables; the plain pair ran first): training within a few percent of the plain run's, so
-     launching the minibatch loop's kernels is not what bounds the paper setting; each step's kernels wait on the
-     step before. The fresh start was shorter as a whole, but its compile fell by about the same share as the
-     parts the flag does not touch (building the task, the init program, tracing), and so did the time outside
-     the start and training (the imports), most likely because the second process found its files in the page
-     cache. One pair; the flag stays off.
-  5. *Mixed precision* (`network_dtype: bfloat16`): every layer's matmul and activation in bfloat16, parameters,
-     gradients, losses and the carried abstract state in float32. Predicted: under 5% in the throughput setting
-     and nothing in the paper setting. The networks are 128 wide, so a minibatch step's matmuls are small: what
-     bfloat16 saves is mostly half the bytes of each activation, and the paper setting's steps are bound by
-     kernel launches, not bytes. Not exact (each
-     layer rounds to about 0.4%), so it stays opt-in: the test suite checks that the outputs stay within a few
-     percent of float32's and that a short toy run still learns. Measured in the "bfloat16 layers" rows.
-  6. *Nothing compiled at a start but the run's programs*: the agents' seeds become keys inside the init and
-     evaluation programs, the settings they carry are numpy scalars, the final evaluation's log-std is read on
-     the host, and runs that share a program have their states joined, split and saved through host memory.
-     Before, each of these was a small eager JAX program compiled at every start (a dozen for any run, and
-     one per leaf shape of the state, a hundred or more for an MJX task, where runs shared a program); the
-     persistent cache does not keep programs that small. Predicted: a fraction of a second per start of one
-     run and a few seconds per shared program of a sweep on a GPU, where each small compile costs tens of
-     milliseconds; nothing during training. The test suite checks that a sweep's start and resume compile
-     nothing but the init, the training chunk and the evaluations (`jax.log_compiles`). brax's own task
-     construction still compiles a few dozen small programs (its `jax.tree.map(jp.array, sys)`), out of reach
-     here. Measured by the cached-start pair,
-     `python train.py --task ant --seeds 15 --total_steps 20480 --eval_episodes 0` twice with one cache folder:
-     on an H200 (jax 0.11.2, mujoco 4.0.1, mujoco-mjx 3.17.0) the first start compiled in 37.4 s (49.5 s wall),
-     the second, from the kept trace and compiled program, in 5.3 s (15.2 s wall). The pair shows what a cached
-     start still costs with the lever in place; the lever against its absence was not timed on a GPU. Where a
-     cached start's time goes on a GPU, as the log's "compiled in" line splits it: sweeps resumed on an H200
-     (same versions) from their checkpoints, their programs kept by an earlier start on the same machine,
-     `python -m ppn_jax.sweep configs/sweeps/more_tasks.yaml --only pusher_ppo2 pusher_ppn_d2` (10 agents) and
-     `python -m ppn_jax.sweep configs/sweeps/baseline_real_state_full.yaml --only hopper_ppn_d2_realfull` (15
-     agents), compiled in 21.6 s (task 6.9, init 7.6, trace read 0.3, XLA 6.8) and 13.4 s (task 7.1, init 1.0,
-     trace read 0.3, XLA 4.9): building brax's task and XLA's part hold such a start above a few seconds, not
-     the trace. Where a first start's time goes, as the log's "compiled in" line splits it (task, init program,
-     the training program's trace, XLA's compile),
-     on a 2-core CPU (jax 0.10.2, mujoco-mjx 4.1.0) for `python train.py --task ant --seeds 15 --total_steps 2048
-     --iterations_per_chunk 1 --eval_episodes 0` twice with one cache folder: 50.1 s (task 1.2, init 16.7, trace
-     5.9, XLA 26.3), then 1.8 s (init 0.6, trace read 0.2, XLA read 1.0). The init program (the MJX reset of
-     every env, compiled apart from the training program) is a third of the first start; lever 8 compiles it
-     beside the training program.
-  7. *One program for every run length*: `total_steps` reaches the programs as an argument (`HyperParams`; the
-     learning-rate and std schedules divide by it) rather than as a constant, and the kept traces are keyed
-     without it, so a run of another length, or a resume that extends a run, reads its programs from the caches.
-     Predicted: such a start costs what a cached start costs instead of a full compile; nothing else changes (the
-     test suite checks that two lengths lower to the same program and that an extended resume anneals over the
-     new length). Measured on a 2-core CPU (jax 0.10.2, mujoco-mjx 4.1.0) with one cache folder:
-     `python train.py --task inverted_pendulum --seeds 2 --num_envs 16 --num_minibatches 4 --iterations_per_chunk 2
-     --eval_episodes 0 --total_steps 4096`, then `--resume` of that run with `--total_steps 8192`, then a new run
-     with `--total_steps 12288`, compiled in 65.5, 56.9 and 50.5 s before and in 71.0, 3.7 and 3.1 s after
-     (toy_balance, the same commands: 14.7, 14.4, 14.8 s before, 24.3, 1.7, 1.7 s after). The first start's
-     compile is the same program either way; its spread here is this CPU's (three more first starts of toy_balance
-     each way, alternating: 20.0, 25.3 and 22.2 s before, 22.6, 24.1 and 22.9 s after).
-  8. *The init program compiled beside the training program*: a fresh start compiled its init program (every
-     env's first reset, built on MJX's forward pass) before the training program. Now the main thread traces
-     and lowers it, XLA compiles it on a thread of its own (XLA holds no Python lock while it compiles) while the
-     main thread traces and compiles the training program for the state's shapes, and it runs once both are done
-     (`compiling.lower_program`). Predicted: a first start loses most of the init's XLA compile where a core is
-     free, little where none is; the same programs, so the same results (the test suite's bitwise resume and
-     determinism checks pass unchanged); a cached start unchanged. Measured on a 2-core CPU (jax 0.10.2,
-     mujoco-mjx 4.1.0), `python train.py --task ant --seeds 15 --total_steps 2048 --iterations_per_chunk 1
-     --eval_episodes 0`, each start with a fresh cache folder, alternating before and after: compiled in 49.4
-     and 54.6 s before (init 17.0 and 18.0 s), 43.4 and 46.1 s after (init 4.1 and 4.2 s on the main thread, the
-     init's XLA compile 18.3 and 20.3 s beside it); 65.2 and 72.5 s wall before, 60.2 and 63.6 s after. With two
-     cores the two compiles share the CPU, so the training program's trace (6.0 to 10.5 s) and XLA compile slow
-     down, and a first start gains 6 to 8 s of the init's 17 to 18; a cached start stays at 1.5 to 1.7 s. A GPU
-     host (16 cores beside the card) has the cores to spare: on an H100 (the plain paper-run table) the init's
-     XLA compile, beside, took about as long as the init and trace columns together, and none of it is in the
-     start's "compiled in".
-  9. *The final evaluation's program compiled while training*: the evaluation of every seed's final policy
-     (`eval_episodes`, on by default) compiled its program after the last chunk, an MJX task's episode loop,
-     while the device stood idle. Now, once the first chunk is dispatched, the main thread traces and lowers the
-     program for stand-ins of the final state (arrays of its shapes and dtypes, taken as the final state is
-     taken), and XLA compiles it on a thread of its own while the chunks train; the evaluation at the end waits for
-     that compile where it has not finished (`evaluate.begin_run_seeds_compile`). Predicted: on a GPU, where the host
-     waits while the chunks train, the evaluation's compile leaves the end of every first start; on a CPU, where
-     compile and training share the cores, the compile's time moves into training and little is gained. The same
-     program evaluates the same arguments, so the same results; the test suite checks that the evaluation finds
-     the program begun beside training rather than compiling its own, alone and for runs sharing a program.
-     `summary.json` now keeps the evaluation's time at the end, `eval_s`. Measured on a 2-core CPU (jax 0.10.2,
-     mujoco-mjx 4.1.0), `python -m ppn_jax --task ant --seeds 15 --total_steps 20480 --iterations_per_chunk 1
-     --eval_episodes 10`, each start with a fresh cache folder, alternating before and after: the wall time
-     outside the start and training (the imports, the evaluation and its compile, the summary) fell from 37.4 and 37.4 s to
-     19.6 and 18.6 s, of which the evaluation took 10.8 and 10.3 s; training rose from 61.6 and 60.1 s to 72.2 and
-     68.4 s while the compile shared its cores; 140.8 and 138.3 s wall before, 131.4 and 126.4 s after, the same
-     evaluation return (867.1) each time. On an H100 (the plain paper-run table) the fresh start's evaluation at
-     the end, its program compiled during training, took no longer than the cached start's, whose program came
-     from the cache.
-  10. Not built yet: fewer, larger kernels in the transition; selecting only the fields the next step reads when
-      an episode ends (not exact: brax's tasks read derived fields of the state before a step).
+  | mechanism | how to use it | measured | default |
+  | --- | --- | --- | --- |
+  | a fresh reset state once per segment instead of at every step | `reset_states: per_segment` | H100 throughput table, the per-segment row against PPO2; not exact: its 1M-step check (`configs/sweeps/reset_states.yaml`, 5 seeds) finds PPN d=2 level on hopper, walker2d and the pendulums, and PPO2 behind on hopper and walker2d | off |
+  | the loss's depth rollout as straight-line code | `unroll_depth` | H100 throughput table, the unrolled rows against the loop rows; compile time did not grow with depth | on |
+  | minibatches gathered by index instead of a permuted copy of the batch per epoch | `minibatch_gather: index` | the "gathered by index" rows: the same values reach the loss (tested); it matters only where the batch nearly fills the card's memory | off |
+  | XLA's command buffers over the loops | `XLA_FLAGS=--xla_gpu_enable_command_buffer=+WHILE,+CONDITIONAL` | the two H100 paper-run tables, one process pair: training within a few percent of the plain run's, so each minibatch step waits on the one before, not on kernel launches | off |
+  | bfloat16 layers (parameters, gradients and losses stay float32) | `network_dtype: bfloat16` | the "bfloat16 layers" rows; each layer rounds to about 0.4% (outputs within a few percent of float32's, a toy run still learns: tested) | off |
+  | nothing compiled at a start but the run's programs (seeds become keys inside the programs, settings are numpy scalars) | always | the test suite checks that a sweep's start and resume compile only the init, the training chunk and the evaluations; a cached start of `python train.py --task ant --seeds 15 --total_steps 20480 --eval_episodes 0` on an H200 (jax 0.11.2): 37.4 s compile first, 5.3 s from the cache; on a 2-core CPU (jax 0.10.2), `python train.py --task ant --seeds 15 --total_steps 2048 --iterations_per_chunk 1 --eval_episodes 0` twice: 50.1 s, then 1.8 s | always |
+  | one program for every run length (`total_steps` is a program argument) | always | 2-core CPU (jax 0.10.2), `python train.py --task inverted_pendulum --seeds 2 --num_envs 16 --num_minibatches 4 --iterations_per_chunk 2 --eval_episodes 0 --total_steps 4096`, then a resume to 8192 and a new run of 12288: compiled in 65.5, 56.9 and 50.5 s before, 71.0, 3.7 and 3.1 s after | always |
+  | the init program compiled beside the training program | always | 2-core CPU, `python train.py --task ant --seeds 15 --total_steps 2048 --iterations_per_chunk 1 --eval_episodes 0`, fresh caches, alternating: 65.2 and 72.5 s wall without, 60.2 and 63.6 s with; on the H100 paper run (plain table) the init's XLA compile beside took 18.2 s of its 174.6 s wall | always |
+  | the final evaluation's program compiled while the chunks train | always | 2-core CPU, `python -m ppn_jax --task ant --seeds 15 --total_steps 20480 --iterations_per_chunk 1 --eval_episodes 10`, fresh caches, alternating: 140.8 and 138.3 s wall without, 131.4 and 126.4 s with, the same evaluation return; on the H100 paper run the fresh start's evaluation (1.8 s) took no longer than the cached start's (2.9 s) | always |
+
 many_gpus: |
   ## Many GPUs
 
