@@ -11,7 +11,7 @@ _API = {
     "HyperParams": "ppn_jax.program",
     "hyperparams": "ppn_jax.program",
     "load_yaml": "ppn_jax.config",
-    "validate": "ppn_jax.config",
+    "validate": "ppn_jax.validation",
     "IterationMetrics": "ppn_jax.trainer",
     "TrainState": "ppn_jax.trainer",
     "Trainer": "ppn_jax.trainer",

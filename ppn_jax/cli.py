@@ -21,15 +21,12 @@ from ppn_jax.config import (
     FIELDS,
     Config,
     ConfigError,
-    accepted_range,
     base_type,
     coerce,
-    field_groups,
     field_help,
     field_kind,
     load_yaml,
     optional,
-    validate,
 )
 from ppn_jax.distributed import Placement, placement
 from ppn_jax.errors import CommandParser
@@ -37,6 +34,24 @@ from ppn_jax.process import prepare_process
 from ppn_jax.rundir import RunDirError, holds_run, resume_config
 from ppn_jax.runlog import CURVE_FILE, count, run_path, strict
 from ppn_jax.tasks import listing
+from ppn_jax.validation import accepted_range, validate
+
+# The fields' groups, in the order the schema lists them: each group starts at its first field.
+GROUP_STARTS = (("task and network", "task"), ("sizes", "num_envs"), ("devices", "parallel"),
+                ("algorithm: depths, coefficients, clipping, losses", "depth"), ("optimisation", "learning_rate"),
+                ("policy standard deviation", "std_mode"), ("normalisation", "normalize_observations"),
+                ("run and logging", "seed"))
+
+
+def field_groups() -> list[tuple[str, list[str]]]:
+    """(group title, its fields) in the schema's order, for --help."""
+    starts = {first: title for title, first in GROUP_STARTS}
+    groups: list[tuple[str, list[str]]] = []
+    for name in FIELDS:
+        if name in starts:
+            groups.append((starts[name], []))
+        groups[-1][1].append(name)
+    return groups
 
 
 def command_name() -> str:

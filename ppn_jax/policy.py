@@ -15,10 +15,11 @@ import jax.numpy as jnp
 import numpy as np
 
 from ppn_jax import checkpoint, distribution, normalize
-from ppn_jax.config import Config, ConfigError, from_dict, validate
+from ppn_jax.config import Config, ConfigError, from_dict
 from ppn_jax.networks import Network, act, make_network
 from ppn_jax.process import prepare_process
 from ppn_jax.rundir import saved_config
+from ppn_jax.validation import validate
 
 
 class Agents(NamedTuple):

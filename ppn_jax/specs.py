@@ -27,9 +27,9 @@ from ppn_jax.config import (
     ConfigError,
     from_dict,
     reference,
-    validate,
 )
 from ppn_jax.files import read_yaml
+from ppn_jax.validation import validate
 
 # Fields that, set away from their defaults, mark a run as a variant of the objective: the part they add to a
 # sweep run's name and to its label in the report (each a format string of the field's value, or, for a boolean,

@@ -16,10 +16,11 @@ import optax
 from flax import struct
 
 from ppn_jax import distribution, envs, losses, normalize, rollout, targets, tasks
-from ppn_jax.config import Config, ConfigError, validate
+from ppn_jax.config import Config, ConfigError
 from ppn_jax.networks import Network, make_network, observe
 from ppn_jax.process import prepare_process
 from ppn_jax.program import HyperParams, check_shareable, hyperparams, program_shape
+from ppn_jax.validation import validate
 
 
 @struct.dataclass

@@ -9,6 +9,8 @@ import pytest
 
 from ppn_jax import config as cfg
 from ppn_jax import program
+from ppn_jax.cli import field_groups
+from ppn_jax.validation import accepted_range, validate
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 
@@ -79,7 +81,7 @@ def test_every_shipped_config_loads_and_validates():
     files = [f for f in os.listdir(folder) if f.endswith(".yaml")]
     assert len(files) >= 16
     for name in files:
-        cfg.validate(cfg.load_yaml(os.path.join(folder, name)))
+        validate(cfg.load_yaml(os.path.join(folder, name)))
 
 
 def test_the_baselines_configs_are_the_preset_on_each_task():
@@ -88,7 +90,7 @@ def test_the_baselines_configs_are_the_preset_on_each_task():
     folder = os.path.join(ROOT, "configs", "baselines")
     tasks = set()
     for name in sorted(os.listdir(folder)):
-        config = cfg.validate(cfg.load_yaml(os.path.join(folder, name)))
+        config = validate(cfg.load_yaml(os.path.join(folder, name)))
         assert config == cfg.reference("baselines").replace(task=config.task, total_steps=1_000_000), name
         tasks.add(config.task)
     assert tasks == {f"gym/{t}-v4:newton4" for t in ("Hopper", "Walker2d", "HalfCheetah", "Swimmer",
@@ -138,7 +140,7 @@ def test_help_lists_every_field():
     assert result.returncode == 0
     for name in cfg.FIELDS:
         assert f"--{name}" in result.stdout
-    groups = cfg.field_groups()
+    groups = field_groups()
     assert [name for _, names in groups for name in names] == list(cfg.FIELDS)  # every field in one group, in order
     for title, _ in groups:
         assert f"\n{title}:\n" in result.stdout
@@ -163,8 +165,8 @@ def test_each_way_to_start_the_command_is_named_in_its_help():
 ])
 def test_objective_ablations_are_validated(changes, message):
     with pytest.raises(cfg.ConfigError, match=re.escape(message)):
-        cfg.validate(cfg.Config(**changes))
-    cfg.validate(cfg.Config(algo="ppo2", project_states=False))  # the projection is PPO2's encoder's too
+        validate(cfg.Config(**changes))
+    validate(cfg.Config(algo="ppo2", project_states=False))  # the projection is PPO2's encoder's too
 
 
 def test_config_yaml_holds_ppn_default_depth_and_older_records_without_it_still_resume(tmp_path):
@@ -189,8 +191,8 @@ def test_each_fields_range_lives_in_its_metadata_is_enforced_and_shown_in_help()
     assert {"gamma", "num_envs", "alpha_v", "learning_rate", "eval_every"} <= set(ranged)
     for name, rule in ranged.items():
         value = cfg.coerce(name, str(outside[rule]))
-        with pytest.raises(cfg.ConfigError, match=re.escape(f"it must be {cfg.accepted_range(name)}")):
-            cfg.validate(cfg.Config().replace(**{name: value}))
+        with pytest.raises(cfg.ConfigError, match=re.escape(f"it must be {accepted_range(name)}")):
+            validate(cfg.Config().replace(**{name: value}))
     from ppn_jax import cli
 
     assert "[traced; default 0.99; in [0, 1]]" in " ".join(cli.build_parser().format_help().split())

@@ -16,8 +16,8 @@ TINY = dict(num_envs=4, unroll_length=8, num_minibatches=2, num_epochs=1, hidden
 
 
 def test_names_are_checked_without_importing_jax():
-    code = ("import sys; from ppn_jax import config, tasks; "
-            "config.validate(config.Config(task='playground/CheetahRun')); tasks.check_name('pusher'); "
+    code = ("import sys; from ppn_jax import config, tasks, validation; "
+            "validation.validate(config.Config(task='playground/CheetahRun')); tasks.check_name('pusher'); "
             "assert 'jax' not in sys.modules and 'brax' not in sys.modules, sorted(sys.modules)")
     subprocess.run([sys.executable, "-c", code], check=True, cwd=ROOT)
     for bad in ("reacherx", "playground/", "playground/../x", "gym/Hopper"):
