@@ -82,19 +82,22 @@ ladder_after: |
   lower. The value loss (Huber against squared), the initialisation, and our GAE at time limits with batch-wide
   advantage standardisation move no task beyond noise.
 claim: |
-  Each PPN run on Gymnasium's tasks against the strongest PPO2 found for its task: baselines' configuration,
-  unless a rung of the ladder or the paper's settings beats it at p < 0.05 (on halfcheetah the std schedule
-  does, on swimmer the 8 x 256 layout). Ant and humanoid have no calibration run, so their PPO2 is the paper's
-  settings'. PPN at the paper's settings is the Gymnasium baseline's run; on hopper, walker2d, halfcheetah and
-  swimmer PPN also trained in baselines' configuration on PPN's network (the calibration sweep's PPN runs). p:
-  Welch's test; ahead or behind at p < 0.05, level otherwise.
+  Each PPN run at the paper's settings on Gymnasium's tasks (the Gymnasium baseline's runs: d=1, d=2 and the
+  best variant of the baseline experiment, the real state's terms at full weight) against the strongest PPO2
+  found for its task: baselines' configuration, unless a rung of the ladder or the paper's settings beats it at
+  p < 0.05 (on halfcheetah the std schedule does, on swimmer the 8 x 256 layout). Ant and humanoid have no
+  calibration run, so their PPO2 is the paper's settings'. The variant has trained on hopper, swimmer and the
+  two pendulums so far (`configs/sweeps/gym_real_state_full.yaml` runs it on all eight). p: Welch's test; ahead
+  or behind at p < 0.05, level otherwise. PPN in baselines' configuration is set against PPO2 on its own network
+  in the next table.
 claim_after: |
-  Against a calibrated PPO2 the paper's headline, PPN level with or ahead of PPO2, does not survive on the
-  locomotion tasks whose PPO2 the paper's settings held back: PPN is behind on hopper, walker2d and swimmer at
-  both depths and in both settings, and on halfcheetah level in the paper's settings and behind in baselines'
-  configuration. It stays ahead on inverted_double_pendulum (PPN's 5 seeds against 15 of PPO2) and level on
-  inverted_pendulum, and on ant and humanoid, which have no calibrated baseline, it is level with the
-  paper-setting PPO2.
+  Against a calibrated PPO2 the paper's headline, PPN level with or ahead of PPO2, does not survive at the
+  paper's depth weighting on the locomotion tasks whose PPO2 the paper's settings held back: PPN d=1 and d=2
+  are behind on hopper, walker2d and swimmer, and level on halfcheetah. With the real state's terms at full
+  weight PPN d=2 is level with the calibrated PPO2 on hopper, where d=1 and d=2 are behind, and still behind on
+  swimmer, whose strongest PPO2 owes its lead to the 8 x 256 layout. PPN stays ahead on
+  inverted_double_pendulum (PPN's 5 seeds against 15 of PPO2) and level on inverted_pendulum, and on ant and
+  humanoid, which have no calibrated baseline, it is level with the paper-setting PPO2.
 same_network: |
   PPN needs PPN's network (a shared encoder feeding the transition), and the ladder shows that network costs PPO2
   return. So each PPN run in baselines' configuration is set here against PPO2 in the same configuration on the
@@ -348,7 +351,9 @@ experiments:
       0.11.2, mujoco 4.0.1 and mujoco-mjx 3.17.0, the three runs in one program (45 agents), stopped at a
       deadline after iteration 370 of 490 and resumed from its checkpoint. gym/Humanoid-v4: the same H100 and
       versions, the three runs in one program (45 agents), stopped at deadlines after iterations 170 and 370 of
-      490 and resumed from its checkpoints.
+      490 and resumed from its checkpoints. The real-state-full rows: the pendulums', swimmer's and hopper's seeds
+      0-4 on the CPU with mujoco and mujoco-mjx 4.2.0, each its own program; hopper's seeds 5-14 on an H200 with
+      jax 0.11.2, mujoco 4.0.1 and mujoco-mjx 3.17.0, in one program (10 agents).
     findings: |
       On inverted_double_pendulum every seed's final policy reaches the episode's cap in the deterministic
       evaluation, PPO2's as well: the training returns, which include the sampling noise, are what separates the
@@ -366,7 +371,9 @@ experiments:
       far above the training return for all three. On humanoid the three mean curves lie on one another for
       most of the run and part over its last fifth, where PPN d=2 climbs steeply; its spread comes from a few
       seeds that end at more than twice PPO2's best, while its other seeds end where PPO2's do. PPN d=1's seeds
-      are the steadiest and mostly end below PPO2's middle.
+      are the steadiest and mostly end below PPO2's middle. The variant row, the real state's terms at full
+      weight, is ahead of both PPO2 and PPN d=2 on hopper, as on brax's hopper (the baseline page), and level
+      with both on swimmer and the pendulums.
   ppn_check_983k:
     title: "A first check on hopper, PPO2 and PPN d=2 at 983K steps"
     question: |
