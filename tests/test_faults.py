@@ -108,6 +108,7 @@ def test_a_second_process_on_a_run_directory_is_refused_at_once(run, capsys):
     rundir.claim(run, "resume").release()  # released with its holder
 
 
+@pytest.mark.full  # training subprocesses
 def test_two_training_processes_never_share_a_run_directory(tmp_path, capsys):
     """A real second process: while one trains into runs/twice, another asked to replace it is refused at once."""
     first = subprocess.Popen([sys.executable, os.path.join(ROOT, "train.py"), *TOY, "--total_steps", str(512 * 400),
@@ -233,6 +234,7 @@ def test_a_read_only_run_directory_is_refused_before_anything_runs(run, tmp_path
         assert snapshot(ro_run) == before
 
 
+@pytest.mark.full  # training subprocesses
 def test_a_full_disk_during_training_is_one_sentence_naming_the_last_good_checkpoint(tmp_path):
     with mounted("tmpfs", str(tmp_path / "small"), "size=1m") as small:
         result = subprocess.run(
@@ -311,6 +313,7 @@ def test_every_json_we_write_is_strict(tmp_path):
         "a": None, "b": [1.0, None], "c": {"d": None}}
 
 
+@pytest.mark.full  # training subprocesses
 def test_default_run_names_are_unique_when_runs_start_together(tmp_path):
     """Runs started in the same second without --run_name each claim a directory of their own (the second gets
     NAME-2, ...), by one mkdir each; none is refused as in use."""
