@@ -48,13 +48,6 @@ class CheckpointError(RuntimeError):
     """A checkpoint that cannot be used; the message is one sentence for the user."""
 
 
-def quiet_logs() -> None:
-    """Silence orbax's informational absl warnings (read-only managers, save intervals) for the commands."""
-    from absl import logging as absl_logging
-
-    absl_logging.set_verbosity(absl_logging.ERROR)
-
-
 def checkpoint_dir(run_dir: str) -> str:
     return os.path.abspath(os.path.join(run_dir, CHECKPOINT_DIR))
 
@@ -383,16 +376,3 @@ def write_failed(error: Exception, run_dirs: list[str]) -> WriteFailed:
         kept.append(f"{run_dir}: iteration {steps[-1]}" if steps else f"{run_dir}: none")
     return WriteFailed(f"{what}; training stopped. Last good checkpoint: {'; '.join(kept)}.")
 
-
-def non_finite(metrics, first_iteration: int, first_seed: int, run_dir: str) -> str | None:
-    """The sentence naming the first iteration and seed of a run's chunk whose loss or parameters are not finite, or
-    None where all are finite."""
-    bad = ~np.asarray(metrics.finite)  # [seeds, iterations of the chunk]
-    if not bad.any():
-        return None
-    step = int(np.argmax(bad.any(axis=0)))
-    seed_index = int(np.argmax(bad[:, step]))
-    kept = saved_iterations(run_dir)
-    return (f"{run_dir}: non-finite loss or parameters at iteration {first_iteration + step + 1}, seed "
-            f"{first_seed + seed_index}; stopped without saving"
-            + (f"; the last good checkpoint is iteration {kept[-1]}." if kept else "."))

@@ -190,7 +190,7 @@ def main(argv: list[str] | None = None) -> int:
 
         native_stdout_to_stderr()
     start(where)  # before anything asks JAX for its devices
-    from ppn_jax.checkpoint import CheckpointError, check_resumes, quiet_logs
+    from ppn_jax.checkpoint import CheckpointError, check_resumes
     from ppn_jax.errors import NonFiniteError, OutOfMemory, RunInterrupted, WriteFailed
     from ppn_jax.parallel import gpu_unused
     from ppn_jax.runner import train_run
@@ -203,7 +203,6 @@ def main(argv: list[str] | None = None) -> int:
         print(f"error: {e}", file=sys.stderr)
         return 2
 
-    quiet_logs()
     unused = gpu_unused()
     if unused:
         print(f"warning: {unused}", file=sys.stderr)

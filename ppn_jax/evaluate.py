@@ -273,14 +273,12 @@ def main(argv: list[str] | None = None) -> int:
     import json
     import sys
 
-    from ppn_jax.checkpoint import CheckpointError, quiet_logs
+    from ppn_jax.checkpoint import CheckpointError
     from ppn_jax.config import ConfigError
     from ppn_jax.policy import load_agents
     from ppn_jax.render import can_render_html, episode_states, render_html, render_mp4
     from ppn_jax.rundir import describe_os_error
     from ppn_jax.runlog import write_json
-
-    quiet_logs()
 
     parser = CommandParser(prog="python -m ppn_jax.evaluate", description="Evaluate a run's checkpoint.")
     parser.add_argument("run_dir", help="the run directory to evaluate")

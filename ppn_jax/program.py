@@ -56,7 +56,7 @@ def hyperparams(config: Config) -> HyperParams:
     """The config's traced fields, variant readings and derived numbers as float32, int32 and bool scalars (numpy:
     made on the host, they become a program's arguments without compiling anything). The numbers are float32: the
     schedules divide by total_steps and num_iterations in float32."""
-    values = {name: np.float32(TRACED_DEFAULTS.get(name, lambda c, n=name: getattr(c, n))(config))
+    values = {name: np.float32(TRACED_DEFAULTS[name](config) if name in TRACED_DEFAULTS else getattr(config, name))
               for name in TRACED_FIELDS}
     values.update({name: dtype(read(config)) for name, (dtype, read) in VARIANT_READINGS.items()})
     values.update({name: np.float32(read(config)) for name, read in DERIVED.items()})

@@ -164,6 +164,20 @@ def train_runs(configs: list[Config], resume_dirs: list[str | None] | None = Non
                 lock.release()
 
 
+def non_finite(metrics, first_iteration: int, first_seed: int, run_dir: str) -> str | None:
+    """The sentence naming the first iteration and seed of a run's chunk whose loss or parameters are not finite, or
+    None where all are finite."""
+    bad = ~np.asarray(metrics.finite)  # [seeds, iterations of the chunk]
+    if not bad.any():
+        return None
+    step = int(np.argmax(bad.any(axis=0)))
+    seed_index = int(np.argmax(bad[:, step]))
+    kept = checkpoint.saved_iterations(run_dir)
+    return (f"{run_dir}: non-finite loss or parameters at iteration {first_iteration + step + 1}, seed "
+            f"{first_seed + seed_index}; stopped without saving"
+            + (f"; the last good checkpoint is iteration {kept[-1]}." if kept else "."))
+
+
 def _report_start(start: float, set_up: dict, start_state: starts.Start, configs: list[Config]) -> runlog.StartTiming:
     """The "compiled in" line: the start's seconds by part (the task; the restore or the init program; the training
     program's trace and XLA's compile or cache read; "other" for checks, locks and config files), and the init
@@ -262,7 +276,7 @@ def _train(trainer: Trainer, configs: list[Config], run_dirs: list[str], layout,
             m.rows.extend(rows)
 
     def check_finite(done: _ChunkDone) -> None:
-        failures = {m: checkpoint.non_finite(m.take(done.metrics), done.first_iteration, m.config.seed, m.run_dir)
+        failures = {m: non_finite(m.take(done.metrics), done.first_iteration, m.config.seed, m.run_dir)
                     for m in members}
         failed = [m for m in members if failures[m]]
         if failed:
@@ -273,16 +287,11 @@ def _train(trainer: Trainer, configs: list[Config], run_dirs: list[str], layout,
                 f"iteration {done.iteration}." if healthy else ""), failed[0].run_dir)
 
     def call_back(done: _ChunkDone) -> None:
-        whole = []  # the state on the host, copied once a callback asks for it (a deadline never does)
-
-        def run_state(m: _Member):
-            whole[:] = whole or [shared(state)]
-            return m.take(whole[0])
-
+        on_host = functools.cache(lambda: shared(state))  # copied once a callback asks for it (a deadline never does)
         for m in members:
             end = ChunkEnd(m.run_dir, done.iteration, done.iteration * lead.batch_size,
                            m.rows[-(done.iteration - done.first_iteration) * m.config.seeds:],
-                           functools.partial(run_state, m))
+                           lambda m=m: m.take(on_host()))
             if any([callback(end) is False for callback in callbacks]) and not stop.signal_name:
                 stop.signal_name = "a callback"
 

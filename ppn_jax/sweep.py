@@ -266,7 +266,6 @@ def main(argv: list[str] | None = None) -> int:
             print(f"error: run {unknown[0]} is not in {args.spec}.", file=sys.stderr)
             return 2
         configs = [c for c in configs if c.run_name in args.only]
-    checkpoint.quiet_logs()
     from ppn_jax.errors import OutOfMemory
 
     try:

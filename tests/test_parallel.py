@@ -24,7 +24,6 @@ from ppn_jax.runner import train_run
 
 assert len(jax.devices()) == 4, jax.devices()
 folder = sys.argv[1]
-checkpoint.quiet_logs()
 base = Config(task="toy_balance", num_envs=16, unroll_length=32, num_minibatches=4, episode_length=100,
               iterations_per_chunk=2, total_steps=16 * 32 * 2, checkpoint_every=0, seeds=4, progress=False,
               eval_episodes=0, run_dir=folder)
