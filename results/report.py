@@ -5,7 +5,9 @@ root: `python results/report.py`.
 Every number in it is computed here or in `analysis` from `results/<experiment>/<run>.json`; `results/report.yaml`
 holds only words and provenance: the introduction, and per experiment its title, question, the commands that
 reproduce it, the machines it ran on and what its numbers show. An experiment without an entry still gets its
-tables under its folder's name.
+tables under its folder's name. Where the prose states who is ahead (the claim, PPN on PPO2's network),
+report.yaml states the same per row (`claim_verdicts`, `same_network_verdicts`), and the page is written only if
+the results agree.
 """
 
 from __future__ import annotations
@@ -254,34 +256,61 @@ def strongest_ppo2(results: list[dict[str, Any]], task: str) -> dict[str, Any] |
     return max(better, key=lambda r: analysis.stats(r["final_return_by_seed"])[0], default=base)
 
 
+def _claim_pairs(results: list[dict[str, Any]]) -> list[tuple[str, str, dict[str, Any], dict[str, Any]]]:
+    """(task, PPN run's name, PPN run, strongest PPO2) per row of `claim_table`, in its order."""
+    pairs = []
+    for task in sorted({r["task"] for r in results if r["experiment"] in (CALIBRATION_EXPERIMENT, GYM_EXPERIMENT)
+                        and r["task"].split(":")[0] in GYM_PAPER_TASKS},
+                       key=lambda t: list(GYM_PAPER_TASKS).index(t.split(":")[0])):
+        ppo2 = strongest_ppo2(results, task)
+        ppn = [r for r in results if r["task"] == task and r["algo"] == "ppn" and r["experiment"] == GYM_EXPERIMENT]
+        if ppo2 is None:
+            continue
+        for r in sorted(ppn, key=lambda r: (bool(r.get("options")), r["depth"])):
+            name = f"d={r['depth']}" + (f" with {_change(r)}" if _change(r) else "")
+            pairs.append((GYM_PAPER_TASKS[task.split(":")[0]], name, r, ppo2))
+    return pairs
+
+
 def claim_table(results: list[dict[str, Any]]) -> list[str]:
     """Per Gymnasium task: PPN d=1, d=2 and its best variant at the paper's settings (the Gymnasium baseline's runs)
     against the strongest PPO2 found for it (`strongest_ppo2`), with Welch's p and whether PPN is ahead, level or
     behind at p < 0.05. PPN in baselines' configuration has its own table (`same_network_table`)."""
     out = ["| task | PPN | seeds | return | strongest PPO2 | seeds | return | p | PPN is |",
            "| --- | --- | ---: | ---: | --- | ---: | ---: | ---: | --- |"]
-    for task in sorted({r["task"] for r in results if r["experiment"] in (CALIBRATION_EXPERIMENT, GYM_EXPERIMENT)
-                        and r["task"].split(":")[0] in GYM_PAPER_TASKS},
-                       key=lambda t: list(GYM_PAPER_TASKS).index(t.split(":")[0])):
-        ppo2 = strongest_ppo2(results, task)
-        ppn = [r for r in results if r["task"] == task and r["algo"] == "ppn" and r["experiment"] == GYM_EXPERIMENT]
-        if ppo2 is None or not ppn:
-            continue
-        name = GYM_PAPER_TASKS[task.split(":")[0]]
-        for r in sorted(ppn, key=lambda r: (bool(r.get("options")), r["depth"])):
-            settings = "the paper's settings" + (f" with {_change(r)}" if _change(r) else "")
-            out.append(_versus_row(name, f"d={r['depth']}, {settings}", r, ppo2))
+    for task, _, ppn, ppo2 in _claim_pairs(results):
+        settings = "the paper's settings" + (f" with {_change(ppn)}" if _change(ppn) else "")
+        out.append(_versus_row(task, f"d={ppn['depth']}, {settings}", ppn, ppo2))
     return out + [""] if len(out) > 2 else []
+
+
+def _verdict(ppn: dict[str, Any], ppo2: dict[str, Any]) -> tuple[float | None, str]:
+    """Welch's p of a PPN run against a PPO2 run, and whether PPN is ahead, level or behind at p < 0.05."""
+    p = analysis.welch_p(_returns(ppn), _returns(ppo2))
+    ahead = analysis.stats(ppn["final_return_by_seed"])[0] > analysis.stats(ppo2["final_return_by_seed"])[0]
+    return p, "level" if p is None or p >= 0.05 else ("ahead" if ahead else "behind")
 
 
 def _versus_row(task: str, ppn_label: str, ppn: dict[str, Any], ppo2: dict[str, Any]) -> str:
     """A PPN run's table row against a PPO2 run: both returns, Welch's p, and ahead, level or behind at p < 0.05."""
-    p = analysis.welch_p(_returns(ppn), _returns(ppo2))
-    ahead = analysis.stats(ppn["final_return_by_seed"])[0] > analysis.stats(ppo2["final_return_by_seed"])[0]
-    verdict = "level" if p is None or p >= 0.05 else ("ahead" if ahead else "behind")
+    p, verdict = _verdict(ppn, ppo2)
     return (f"| {task} | {ppn_label} | {ppn['seeds']} | {analysis.pm(*analysis.stats(ppn['final_return_by_seed']))} | "
             f"{_ppo2_label(ppo2)} | {ppo2['seeds']} | {analysis.pm(*analysis.stats(ppo2['final_return_by_seed']))} | "
             f"{_p(p)} | {verdict} |")
+
+
+def _same_network_pairs(results: list[dict[str, Any]]) -> list[tuple[str, str, dict[str, Any], dict[str, Any]]]:
+    """(task, PPN run's name, PPN run, PPO2 run) per row of `same_network_table`, in its order."""
+    pairs = []
+    ppns = [r for r in results if r["experiment"] == CALIBRATION_EXPERIMENT and r["algo"] == "ppn"]
+    for r in sorted(ppns, key=lambda r: (GYM_PAPER_TASKS.get(r["task"].split(":")[0], r["task"]), r["depth"])):
+        same = [o for o in results if o["experiment"] == CALIBRATION_EXPERIMENT and o["algo"] == "ppo2"
+                and o["task"] == r["task"] and o.get("network") == r.get("network") and _layout(o) == _layout(r)
+                and (o.get("options") or {}) == (r.get("options") or {})]
+        if same:
+            pairs.append((GYM_PAPER_TASKS.get(r["task"].split(":")[0], r["task"]), f"d={r['depth']}", r,
+                          max(same, key=lambda o: o["seeds"])))
+    return pairs
 
 
 def same_network_table(results: list[dict[str, Any]]) -> list[str]:
@@ -289,16 +318,29 @@ def same_network_table(results: list[dict[str, Any]]) -> list[str]:
     network (same layout, same program), so that the transition model's effect stands apart from the network's."""
     out = ["| task | PPN | seeds | return | PPO2, same settings and network | seeds | return | p | PPN is |",
            "| --- | --- | ---: | ---: | --- | ---: | ---: | ---: | --- |"]
-    ppns = [r for r in results if r["experiment"] == CALIBRATION_EXPERIMENT and r["algo"] == "ppn"]
-    for r in sorted(ppns, key=lambda r: (GYM_PAPER_TASKS.get(r["task"].split(":")[0], r["task"]), r["depth"])):
-        same = [o for o in results if o["experiment"] == CALIBRATION_EXPERIMENT and o["algo"] == "ppo2"
-                and o["task"] == r["task"] and o.get("network") == r.get("network") and _layout(o) == _layout(r)
-                and (o.get("options") or {}) == (r.get("options") or {})]
-        if not same:
-            continue
-        out.append(_versus_row(GYM_PAPER_TASKS.get(r["task"].split(":")[0], r["task"]), f"d={r['depth']}", r,
-                               max(same, key=lambda o: o["seeds"])))
+    out += [_versus_row(task, name, ppn, ppo2) for task, name, ppn, ppo2 in _same_network_pairs(results)]
     return out + [""] if len(out) > 2 else []
+
+
+def check_verdicts(stated: dict[str, dict[str, str]] | None, pairs: list, where: str) -> None:
+    """The verdicts that a section's prose states (`stated`: {task: {PPN run's name: ahead | level | behind}}, from
+    report.yaml) against its table's (`pairs`): every row stated, and as the results have it; else a ResultError
+    naming the row."""
+    stated = stated or {}
+    computed = {(task, name): _verdict(ppn, ppo2) for task, name, ppn, ppo2 in pairs}
+    for (task, name), (p, verdict) in computed.items():
+        said = (stated.get(task) or {}).get(name)
+        if said is None:
+            raise analysis.ResultError(f"{REPORT_NOTES}: {where} states no verdict for {task} {name}, which the "
+                                       f"results put {verdict} (p = {_p(p)}); add it, and say it in the prose.")
+        if said != verdict:
+            raise analysis.ResultError(f"{REPORT_NOTES}: {where} says {task} {name} is {said}, but the results put it "
+                                       f"{verdict} (p = {_p(p)}); correct the verdict and the prose that states it.")
+    for task, names in stated.items():
+        for name in names or {}:
+            if (task, name) not in computed:
+                raise analysis.ResultError(f"{REPORT_NOTES}: {where} states a verdict for {task} {name}, which has no "
+                                           "row in its table.")
 
 
 def _text(block: str | None) -> list[str]:
@@ -332,9 +374,11 @@ def write_report(results: list[dict[str, Any]], results_dir: str, path: str) -> 
         out += ["### From baselines' configuration to the paper's settings", ""] + _text(notes.get("ladder"))
         out += ladder_table(results) + _text(notes.get("ladder_after"))
         out += ["### The paper's claim against the strongest PPO2", ""] + _text(notes.get("claim"))
+        check_verdicts(notes.get("claim_verdicts"), _claim_pairs(results), "claim_verdicts")
         out += claim_table(results) + _text(notes.get("claim_after"))
         table = same_network_table(results)
         if table:
+            check_verdicts(notes.get("same_network_verdicts"), _same_network_pairs(results), "same_network_verdicts")
             out += ["### PPN against PPO2 on the same network", ""] + _text(notes.get("same_network")) + table
             out += _text(notes.get("same_network_after"))
     out += ["## Every experiment", "", "Each page has the experiment's returns, tests, CDFs, ablations and learning "

@@ -86,18 +86,29 @@ claim: |
   best variant of the baseline experiment, the real state's terms at full weight) against the strongest PPO2
   found for its task: baselines' configuration, unless a rung of the ladder or the paper's settings beats it at
   p < 0.05 (on halfcheetah the std schedule does, on swimmer the 8 x 256 layout). Ant and humanoid have no
-  calibration run, so their PPO2 is the paper's settings'. The variant has trained on hopper, swimmer and the
-  two pendulums so far (`configs/sweeps/gym_real_state_full.yaml` runs it on all eight). p: Welch's test; ahead
-  or behind at p < 0.05, level otherwise. PPN in baselines' configuration is set against PPO2 on its own network
+  calibration run, so their PPO2 is the paper's settings'. The variant has trained on seven tasks so far, not
+  yet on humanoid (`configs/sweeps/gym_real_state_full.yaml` runs it on all eight). p: Welch's test; ahead or
+  behind at p < 0.05, level otherwise. PPN in baselines' configuration is set against PPO2 on its own network
   in the next table.
 claim_after: |
   Against a calibrated PPO2 the paper's headline, PPN level with or ahead of PPO2, does not survive at the
   paper's depth weighting on the locomotion tasks whose PPO2 the paper's settings held back: PPN d=1 and d=2
   are behind on hopper, walker2d and swimmer, and level on halfcheetah. With the real state's terms at full
-  weight PPN d=2 is level with the calibrated PPO2 on hopper, where d=1 and d=2 are behind, and still behind on
-  swimmer, whose strongest PPO2 owes its lead to the 8 x 256 layout. PPN stays ahead on
-  inverted_double_pendulum (PPN's 5 seeds against 15 of PPO2) and level on inverted_pendulum, and on ant and
-  humanoid, which have no calibrated baseline, it is level with the paper-setting PPO2.
+  weight PPN d=2 is level with the calibrated PPO2 on hopper, where d=1 and d=2 are behind, level on
+  halfcheetah as they are, and still behind on walker2d and on swimmer, whose strongest PPO2 owes its lead to
+  the 8 x 256 layout. PPN stays ahead on inverted_double_pendulum (PPN's 5 seeds against 15 of PPO2) and level on
+  inverted_pendulum, and on ant and humanoid, which have no calibrated baseline, it is level with the
+  paper-setting PPO2, the variant included on ant.
+# What the claim's prose says of each row of its table; the page writer refuses a page whose results disagree.
+claim_verdicts:
+  hopper: {d=1: behind, d=2: behind, d=2 with real state full weight: level}
+  walker2d: {d=1: behind, d=2: behind, d=2 with real state full weight: behind}
+  swimmer: {d=1: behind, d=2: behind, d=2 with real state full weight: behind}
+  halfcheetah: {d=1: level, d=2: level, d=2 with real state full weight: level}
+  inverted_pendulum: {d=1: level, d=2: level, d=2 with real state full weight: level}
+  inverted_double_pendulum: {d=1: ahead, d=2: ahead, d=2 with real state full weight: ahead}
+  humanoid: {d=1: level, d=2: level}
+  ant: {d=1: level, d=2: level, d=2 with real state full weight: level}
 same_network: |
   PPN needs PPN's network (a shared encoder feeding the transition), and the ladder shows that network costs PPO2
   return. So each PPN run in baselines' configuration is set here against PPO2 in the same configuration on the
@@ -107,6 +118,11 @@ same_network_after: |
   its mean is lower on hopper, walker2d and halfcheetah and about equal on swimmer. Most of PPN's gap to the
   strongest PPO2 is the network it needs, which costs PPO2 about as much, and the transition model does not win
   it back.
+same_network_verdicts:
+  hopper: {d=1: level, d=2: level}
+  walker2d: {d=1: level, d=2: level}
+  swimmer: {d=1: level, d=2: level}
+  halfcheetah: {d=1: level, d=2: level}
 experiments:
   baseline:
     title: "The baseline comparison: PPO2, PPN d=1, PPN d=2"
@@ -351,9 +367,12 @@ experiments:
       0.11.2, mujoco 4.0.1 and mujoco-mjx 3.17.0, the three runs in one program (45 agents), stopped at a
       deadline after iteration 370 of 490 and resumed from its checkpoint. gym/Humanoid-v4: the same H100 and
       versions, the three runs in one program (45 agents), stopped at deadlines after iterations 170 and 370 of
-      490 and resumed from its checkpoints. The real-state-full rows: the pendulums', swimmer's and hopper's seeds
-      0-4 on the CPU with mujoco and mujoco-mjx 4.2.0, each its own program; hopper's seeds 5-14 on an H200 with
-      jax 0.11.2, mujoco 4.0.1 and mujoco-mjx 3.17.0, in one program (10 agents).
+      490 and resumed from its checkpoints. The real-state-full rows: the pendulums' and swimmer's, and hopper's and
+      walker2d's seeds 0-4, on the CPU with mujoco and mujoco-mjx 4.2.0, each its own program (walker2d's stopped
+      after iteration 20 and resumed from its checkpoint); hopper's seeds 5-14 on an H200 with jax 0.11.2, mujoco
+      4.0.1 and mujoco-mjx 3.17.0, in one program (10 agents); on an H100 with the same versions, walker2d's seeds
+      5-14 in one program (10 agents), ant's (15 agents), and halfcheetah's 15 seeds in one program, stopped at a
+      deadline after iteration 220 of 490 and resumed from its checkpoint on the same card.
     findings: |
       On inverted_double_pendulum every seed's final policy reaches the episode's cap in the deterministic
       evaluation, PPO2's as well: the training returns, which include the sampling noise, are what separates the
@@ -373,7 +392,8 @@ experiments:
       seeds that end at more than twice PPO2's best, while its other seeds end where PPO2's do. PPN d=1's seeds
       are the steadiest and mostly end below PPO2's middle. The variant row, the real state's terms at full
       weight, is ahead of both PPO2 and PPN d=2 on hopper, as on brax's hopper (the baseline page), and level
-      with both on swimmer and the pendulums.
+      with both on the other tasks it has trained on: on walker2d and ant with the highest mean of the four rows,
+      on halfcheetah between PPN d=2 and PPO2.
   ppn_check_983k:
     title: "A first check on hopper, PPO2 and PPN d=2 at 983K steps"
     question: |

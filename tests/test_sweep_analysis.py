@@ -463,6 +463,23 @@ def test_the_claim_is_tested_against_the_strongest_ppo2():
     assert report.strongest_ppo2([*results, better], task) is better
 
 
+def test_the_page_writer_checks_the_verdicts_that_the_prose_states():
+    """report.yaml states a verdict for every row of the claim's table; one that the results contradict, one
+    missing and one for a row the table lacks each stop the page with a sentence naming the row."""
+    task = "gym/Hopper-v4:newton4"
+    results = [_calibration_run(task, "ppo2", [2000.0, 2100.0, 1900.0, 2050.0, 1950.0]),
+               _calibration_run(task, "ppn", [1000.0, 1200.0, 1100.0], experiment="gym_baseline", depth=2,
+                                network="ppn")]
+    pairs = report._claim_pairs(results)
+    report.check_verdicts({"hopper": {"d=2": "behind"}}, pairs, "claim_verdicts")
+    with pytest.raises(analysis.ResultError, match="says hopper d=2 is level, but the results put it behind"):
+        report.check_verdicts({"hopper": {"d=2": "level"}}, pairs, "claim_verdicts")
+    with pytest.raises(analysis.ResultError, match="states no verdict for hopper d=2"):
+        report.check_verdicts({}, pairs, "claim_verdicts")
+    with pytest.raises(analysis.ResultError, match="hopper d=1, which has no row"):
+        report.check_verdicts({"hopper": {"d=2": "behind", "d=1": "level"}}, pairs, "claim_verdicts")
+
+
 def test_ppn_is_set_against_ppo2_on_its_own_network_and_settings():
     """Each calibration PPN run meets the PPO2 run of its task, network, layout and options, not baselines'
     configuration on baselines' network."""
