@@ -249,7 +249,9 @@ def main(argv: list[str] | None = None) -> int:
     parser = CommandParser(prog="python -m ppn_jax.sweep", description="Run or continue a sweep.")
     parser.add_argument("spec")
     parser.add_argument("--minutes", type=float, default=None, help="stop (with a checkpoint) after this long")
-    parser.add_argument("--only", nargs="+", default=None, help="run only these run names")
+    parser.add_argument("--only", nargs="+", default=None,
+                        help="run only these run names, in this order (runs that share a program train with the "
+                        "first of them)")
     parser.add_argument("--results", default=None, metavar="DIR",
                         help="write results under DIR/<sweep>/ instead of the spec's results folder")
     parser.add_argument("--runs_dir", default=None, metavar="DIR",
@@ -265,7 +267,8 @@ def main(argv: list[str] | None = None) -> int:
         if unknown:
             print(f"error: run {unknown[0]} is not in {args.spec}.", file=sys.stderr)
             return 2
-        configs = [c for c in configs if c.run_name in args.only]
+        by_name = {c.run_name: c for c in configs}
+        configs = [by_name[name] for name in dict.fromkeys(args.only)]  # in the order given: a deadline cuts the last
     from ppn_jax.errors import OutOfMemory
 
     try:

@@ -507,6 +507,17 @@ def test_a_shipped_spec_trains_into_folders_of_ones_own(tmp_path, capsys):
     assert sweep.main(args) == 0 and "skipped" in capsys.readouterr().out
 
 
+def test_only_runs_the_named_runs_in_the_order_given(tmp_path, capsys):
+    """Runs go in the order --only names them (the status lines follow it), so a deadline cuts the last named."""
+    spec = os.path.join(ROOT, "configs", "sweeps", "smoke.yaml")
+    first, *_, last = [c.run_name for c in specs.load_spec(spec)[1]]
+    folders = ["--results", str(tmp_path / "results"), "--runs_dir", str(tmp_path / "runs")]
+    assert sweep.main([spec, "--only", last, first, last, "--minutes", "0", *folders]) == 0
+    lines = capsys.readouterr().out.splitlines()
+    assert [line.split()[0] for line in lines] == [last, first]
+    assert all(line.endswith("not started") for line in lines)  # the deadline had passed before the first
+
+
 def test_the_ladder_puts_the_tasks_own_solver_beside_its_variant():
     newton4 = _calibration_run("gym/Swimmer-v4:newton4", "ppo2", [30.0, 35.0, 25.0])
     own_solver = _calibration_run("gym/Swimmer-v4", "ppo2", [40.0, 45.0, 35.0])
