@@ -36,6 +36,7 @@ def test_brax_tasks_are_brax_registry():
     assert set(tasks.BRAX_TASKS) | set(tasks.PAPER_TASKS) == set(brax_envs._envs)
 
 
+@pytest.mark.full  # MuJoCo Playground's own family; its compile alone takes about 20 s on 2 cores
 def test_a_playground_task_trains_an_iteration():
     trainer = make_train(Config(task="playground/CartpoleBalance", **TINY))
     state, metrics = jax.jit(trainer.iteration)(jax.jit(trainer.init)(jax.random.PRNGKey(0)))
@@ -44,7 +45,8 @@ def test_a_playground_task_trains_an_iteration():
     assert trainer.action_size == 1
 
 
-@pytest.mark.parametrize("task", [pytest.param("reacher", marks=pytest.mark.slow), "pusher",
+@pytest.mark.parametrize("task", [pytest.param("reacher", marks=pytest.mark.slow),
+                                  pytest.param("pusher", marks=pytest.mark.full),
                                   pytest.param("humanoidstandup", marks=pytest.mark.slow), "gym/InvertedPendulum-v4",
                                   pytest.param("gym/Humanoid-v4:newton4_euler", marks=pytest.mark.slow)])
 def test_more_tasks_trace_an_iteration(task):
