@@ -306,6 +306,7 @@ class Config:
 
 FIELDS = {f.name: f for f in dataclasses.fields(Config)}
 
+
 def field_kind(name: str) -> str:
     return FIELDS[name].metadata["kind"]
 
