@@ -8,6 +8,7 @@ every compile, training, the evaluation and the run directory's files. Writes
 its parts, train_s, eval_s, env steps per second) and prints a table last; `python bench/report.py` shows it.
 Usage (GPU):  python bench/paper_run.py --task ant
               XLA_FLAGS=... python bench/paper_run.py --task ant --tag NAME   # kept apart, XLA_FLAGS recorded
+              python bench/paper_run.py --task ant --in_turn --tag in-turn     # and a fresh start without overlap
 Smoke (CPU):  python bench/paper_run.py --task toy_balance --seeds 2 --total_steps 4096 --cached_steps 2048 \
                   --out /tmp/bench -- --num_envs 16 --num_minibatches 4
 """
@@ -30,14 +31,16 @@ sys.path.insert(0, ROOT)
 
 from throughput import card_name, given_xla_flags  # noqa: E402
 
-SUMMARY_FIELDS = ("compile_s", "compile_parts_s", "init_xla_s", "train_s", "eval_s", "sps", "env_steps",
+SUMMARY_FIELDS = ("compile_s", "compile_parts_s", "train_s", "eval_s", "sps", "env_steps",
                   "eval_mean_return", "versions")
 
 
-def timed_start(name: str, arguments: list[str], scratch: str) -> dict:
-    """Runs `train.py ARGUMENTS` into a run directory of its own under `scratch`; its wall time and summary."""
+def timed_start(name: str, arguments: list[str], scratch: str, in_turn: bool = False) -> dict:
+    """Runs `train.py ARGUMENTS` into a run directory of its own under `scratch`; its wall time and summary.
+    in_turn: with the final evaluation's compile on the main thread, not beside training (bench/in_turn.py)."""
     run_root = os.path.join(scratch, "runs")
-    command = [sys.executable, os.path.join(ROOT, "train.py"), *arguments, "--run_dir", run_root,
+    wrapper = [os.path.join(ROOT, "bench", "in_turn.py")] if in_turn else []
+    command = [sys.executable, *wrapper, os.path.join(ROOT, "train.py"), *arguments, "--run_dir", run_root,
                "--run_name", name, "--progress", "false"]
     start = time.time()
     done = subprocess.run(command, capture_output=True, text=True, check=False)
@@ -50,7 +53,8 @@ def timed_start(name: str, arguments: list[str], scratch: str) -> dict:
         summary = json.load(f)
     print(f"{name}: wall {wall_s:.1f}s, compiled in {summary['compile_s']:.1f}s", file=sys.stderr)
     shown = [a.replace(scratch, "FOLDER") for a in arguments]  # a temporary folder's name says nothing to a reader
-    return {"wall_s": round(wall_s, 2), "command": " ".join(["python train.py", *shown]),
+    launcher = ["python", "bench/in_turn.py", "train.py"] if in_turn else ["python", "train.py"]
+    return {"wall_s": round(wall_s, 2), "command": " ".join([*launcher, *shown]),
             **{field: summary.get(field) for field in SUMMARY_FIELDS}}
 
 
@@ -64,6 +68,9 @@ def main() -> int:
     parser.add_argument("--cached_steps", type=int, default=20_480, help="the cached start's run length")
     parser.add_argument("--eval_episodes", type=int, default=10)
     parser.add_argument("--tag", default="", help="a name for this run's result file (for example an XLA flag)")
+    parser.add_argument("--in_turn", action="store_true",
+                        help="also time a fresh start from an empty cache of its own with the final evaluation's "
+                        "compile on the main thread: what compiling it beside training saves")
     parser.add_argument("--out", default=os.path.join(ROOT, "bench", "results"))
     parser.add_argument("extra", nargs="*", help="after --: more train.py options, for both starts")
     args = parser.parse_args()
@@ -73,10 +80,15 @@ def main() -> int:
         cache = ["--compilation_cache", os.path.join(scratch, "cache")]
         fresh = timed_start("fresh", [*common, "--total_steps", str(args.total_steps), *cache], scratch)
         cached = timed_start("cached", [*common, "--total_steps", str(args.cached_steps), *cache], scratch)
+        starts = {"fresh": fresh, "cached": cached}
+        if args.in_turn:
+            own_cache = ["--compilation_cache", os.path.join(scratch, "cache_in_turn")]
+            starts["fresh_in_turn"] = timed_start("fresh_in_turn", [*common, "--total_steps", str(args.total_steps),
+                                                                    *own_cache], scratch, in_turn=True)
     result = {"kind": "paper_run", "card": card_name(), "device_kind": jax.devices()[0].device_kind,
               "jax_version": jax.__version__, "task": args.task, "algo": args.algo, "depth": args.depth,
               "seeds": args.seeds, "total_steps": args.total_steps, "xla_flags": given_xla_flags(),
-              "starts": {"fresh": fresh, "cached": cached}}
+              "starts": starts}
     os.makedirs(args.out, exist_ok=True)
     tag = f"-{args.tag}" if args.tag else ""
     path = os.path.join(args.out, f"{result['card']}-{args.task}-paper-run{tag}.json")
@@ -88,6 +100,11 @@ def main() -> int:
     for name, start in result["starts"].items():
         print(f"| {name} | {start['env_steps']:,} | {start['wall_s']:.1f} | {start['compile_s']:.1f} | "
               f"{start['train_s']:.1f} | {start['eval_s'] or 0:.1f} |")
+    if args.in_turn:
+        in_turn_s = starts["fresh_in_turn"]["wall_s"]
+        saved = in_turn_s - fresh["wall_s"]
+        print(f"compiling the evaluation beside training saves {saved:.1f} s of the fresh start's {in_turn_s:.1f} s "
+              f"without it ({100 * saved / in_turn_s:.1f}%)")
     print(path)
     return 0
 

@@ -205,16 +205,18 @@ def paper_run(result: dict) -> tuple[str, list[str]]:
              f"d={result['depth']}, {result['seeds']} seeds; {_versions(fresh)}"
              + (f"; XLA_FLAGS={result['xla_flags']}" if result.get("xla_flags") else "") + ")")
     parts = ("task", "init", "trace", "xla")
-    # the init program's XLA compile runs beside the others, so it is not a part of "compiled in"
-    out = ["| start | steps per seed | wall s | compiled in s | " + " | ".join(parts) + " | init's xla, beside | "
-           "train s | evaluation s | env steps/s |", "| --- |" + " ---: |" * (len(parts) + 7)]
+    # Results from starts that compiled the init program on a thread beside the others keep that time apart.
+    beside = any("init_xla_s" in start for start in result["starts"].values())
+    out = ["| start | steps per seed | wall s | compiled in s | " + " | ".join(parts) + " | "
+           + ("init's xla, beside | " if beside else "") + "train s | evaluation s | env steps/s |",
+           "| --- |" + " ---: |" * (len(parts) + 6 + beside)]
     for name, start in result["starts"].items():
         split = start.get("compile_parts_s") or {}
-        beside = start.get("init_xla_s")
+        init_xla = f" {start['init_xla_s']:.1f} |" if beside else ""
         out.append(f"| {name} | {start['env_steps']:,} | {start['wall_s']:.1f} | {start['compile_s']:.1f} | "
                    + " | ".join(f"{split[p]:.1f}" if p in split else "" for p in parts)
-                   + f" | {'' if beside is None else f'{beside:.1f}'} | {start['train_s']:.1f} | "
-                   f"{start.get('eval_s') or 0:.1f} | {_count(start['sps'])} |")
+                   + f" |{init_xla} {start['train_s']:.1f} | {start.get('eval_s') or 0:.1f} | "
+                   f"{_count(start['sps'])} |")
     return title, [*out, "", "Commands: " + "; ".join(f"`{s['command']}`" for s in result["starts"].values()), ""]
 
 

@@ -46,10 +46,14 @@ method: |
   PPN d=2, the final evaluation on) from a fresh compilation cache, each start its own process, then a short
   start of the same program from the cache it left; each start's wall time beside its run's own split of the
   start (task, init, trace, XLA), training and evaluation. `--tag NAME` keeps a run under XLA flags apart.
+  `--in_turn` adds a third start, fresh from an empty cache of its own, with the final evaluation's compile,
+  which a start runs on a thread while the chunks train, done after training (`bench/in_turn.py`): the
+  difference in wall time is what that thread saves.
 
   ```bash
   python bench/paper_run.py --task ant             # on the GPU
   XLA_FLAGS=--xla_gpu_enable_command_buffer=+WHILE,+CONDITIONAL python bench/paper_run.py --task ant --tag cmdbuf
+  python bench/paper_run.py --task ant --in_turn --tag in-turn
   ```
   `bench/kernels.py` counts the kernels of one training iteration where they repeat, from its optimized HLO on
   the card it runs on: per rollout step, epoch and minibatch step, with the op names that dominate each body
@@ -128,9 +132,9 @@ goals:
       digits: 1
       goal: {at_most: 25}
       why: |
-        XLA's compile of the training program alone is above the goal (the table's xla column): the init
-        program's compile already runs beside it (the mechanisms' table) and the evaluation's during training (the mechanisms' table), and
-        building the task and tracing take a few seconds each, so what is left is the one training program: MJX's
+        XLA's compile of the training program alone is above the goal (the table's xla column): the evaluation's
+        compile already runs during training (the mechanisms' table), and building the task, the init program and
+        tracing take seconds each, so what is left is the one training program: MJX's
         step inside the rollout's scan, and the loss's forward and backward pass, its depth rollout unrolled, inside
         the minibatch loop.
         The command-buffer run's shorter compile is mostly the pair's order, not the flag (the mechanisms' table).
@@ -225,8 +229,12 @@ levers: |
   | bfloat16 layers (parameters, gradients and losses stay float32) | `network_dtype: bfloat16` | the "bfloat16 layers" rows; each layer rounds to about 0.4% (outputs within a few percent of float32's, a toy run still learns: tested) | off |
   | nothing compiled at a start but the run's programs (seeds become keys inside the programs, settings are numpy scalars) | always | the test suite checks that a sweep's start and resume compile only the init, the training chunk and the evaluations; a cached start of `python train.py --task ant --seeds 15 --total_steps 20480 --eval_episodes 0` on an H200 (jax 0.11.2): 37.4 s compile first, 5.3 s from the cache; on a 2-core CPU (jax 0.10.2), `python train.py --task ant --seeds 15 --total_steps 2048 --iterations_per_chunk 1 --eval_episodes 0` twice: 50.1 s, then 1.8 s | always |
   | one program for every run length (`total_steps` is a program argument) | always | 2-core CPU (jax 0.10.2), `python train.py --task inverted_pendulum --seeds 2 --num_envs 16 --num_minibatches 4 --iterations_per_chunk 2 --eval_episodes 0 --total_steps 4096`, then a resume to 8192 and a new run of 12288: compiled in 65.5, 56.9 and 50.5 s before, 71.0, 3.7 and 3.1 s after | always |
-  | the init program compiled beside the training program | always | 2-core CPU, `python train.py --task ant --seeds 15 --total_steps 2048 --iterations_per_chunk 1 --eval_episodes 0`, fresh caches, alternating: 65.2 and 72.5 s wall without, 60.2 and 63.6 s with; on the H100 paper run (plain table) the init's XLA compile beside took 18.2 s of its 174.6 s wall | always |
-  | the final evaluation's program compiled while the chunks train | always | 2-core CPU, `python -m ppn_jax --task ant --seeds 15 --total_steps 20480 --iterations_per_chunk 1 --eval_episodes 10`, fresh caches, alternating: 140.8 and 138.3 s wall without, 131.4 and 126.4 s with, the same evaluation return; on the H100 paper run the fresh start's evaluation (1.8 s) took no longer than the cached start's (2.9 s) | always |
+  | the final evaluation's program compiled while the chunks train | always | 2-core CPU, `python -m ppn_jax --task ant --seeds 15 --total_steps 20480 --iterations_per_chunk 1 --eval_episodes 10`, fresh caches, alternating: 140.8 and 138.3 s wall without, 131.4 and 126.4 s with, the same evaluation return; on the H100 paper run the fresh start's evaluation (1.8 s) took no longer than the cached start's (2.9 s); `python bench/paper_run.py --task ant --in_turn --tag in-turn` measures it on a card | always |
+
+  A start compiles the init program before the training program, not beside it on a thread: on the H100 paper
+  run (the plain table, measured with that thread) the init program's XLA compile took 18.2 s of the fresh
+  start's 174.6 s wall, so the thread saved at most 18.2 s of 192.8 (9.4%), less than the tenth of the default
+  paper-setting run that a mechanism kept only for speed must save.
 
 many_gpus: |
   ## Many GPUs

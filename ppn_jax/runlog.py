@@ -344,12 +344,10 @@ class Evaluations:
 
 
 class StartTiming(NamedTuple):
-    """A start's seconds before training (`compile_s`), its parts on the main thread (summing to it), and XLA's
-    compile of the init program on its own thread alongside them."""
+    """A start's seconds before training (`compile_s`) and its parts by name (summing to it)."""
 
     compile_s: float
     compile_parts_s: dict
-    init_xla_s: float
 
 
 def run_summary(config: Config, run_dir: str, rows: list[dict], timing: StartTiming, train_s: float,
@@ -365,7 +363,6 @@ def run_summary(config: Config, run_dir: str, rows: list[dict], timing: StartTim
         **return_summary(rows),
         "compile_s": round(timing.compile_s, 2),
         "compile_parts_s": timing.compile_parts_s,
-        "init_xla_s": timing.init_xla_s,
         "train_s": round(train_s, 2),
         "sps": round(steps / max(train_s, 1e-9), 1),
         "device": str(jax.devices()[0]),

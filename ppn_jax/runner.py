@@ -8,11 +8,11 @@ stays, `NonFiniteError` is raised).
 
 from __future__ import annotations
 
-import concurrent.futures
 import functools
 import os
 import time
 from collections.abc import Callable
+from concurrent.futures import ThreadPoolExecutor
 from typing import Any, NamedTuple
 
 import jax
@@ -128,19 +128,13 @@ def train_runs(configs: list[Config], resume_dirs: list[str | None] | None = Non
         try:
             say(f"run director{'y' if len(configs) == 1 else 'ies'} {', '.join(run_dirs)}; {layout.describe()}")
             before_init = time.time()
-            compiled_at = []
-
-            def compile_chunk(abstract_state):
-                set_up["init"] = time.time() - before_init  # the restore, or the init program's trace and lowering
-                say(f"compiling the training program ({runlog.count(num_agents, 'agent')}; tens of seconds on a "
-                    "CPU, a minute or two for a large MJX task)")
-                compiled = parallel.compile_chunk(layout, jax.vmap(trainer.train_chunk),
-                                                  parallel.abstract_placed(layout, abstract_state))
-                compiled_at.append(time.time())
-                return compiled
-
-            start_state = starts.start_states(trainer, configs, resume_dirs, layout, compile_chunk)
-            set_up["init"] += time.time() - compiled_at[0]  # waiting for the init's compile, its run, the stacking
+            start_state = starts.start_states(trainer, configs, resume_dirs, layout)
+            set_up["init"] = time.time() - before_init  # the restore, or the init program's compile and run
+            say(f"compiling the training program ({runlog.count(num_agents, 'agent')}; tens of seconds on a CPU, "
+                "a minute or two for a large MJX task)")
+            abstract_state = parallel.stacked_shape(start_state.state, num_agents)
+            compiled = parallel.compile_chunk(layout, jax.vmap(trainer.train_chunk),
+                                              parallel.abstract_placed(layout, abstract_state))
             _prepare_dirs(configs, resume_dirs, run_dirs, start_state.iteration)
         except BaseException as e:
             for lock, resume_dir in zip(locks, resume_dirs, strict=True):
@@ -149,9 +143,9 @@ def train_runs(configs: list[Config], resume_dirs: list[str | None] | None = Non
                 raise OutOfMemory(e) from None
             raise
         try:
-            timing = _report_start(start, set_up, start_state, configs)
-            return _train(trainer, configs, run_dirs, layout, start_state.state, start_state.iteration,
-                          start_state.training_program, timing, stop, callbacks)
+            timing = _report_start(start, set_up, compiled, configs)
+            return _train(trainer, configs, run_dirs, layout, start_state.state, start_state.iteration, compiled,
+                          timing, stop, callbacks)
         except BaseException as e:
             if not OutOfMemory.matches(e):
                 raise
@@ -178,23 +172,19 @@ def non_finite(metrics, first_iteration: int, first_seed: int, run_dir: str) -> 
             + (f"; the last good checkpoint is iteration {kept[-1]}." if kept else "."))
 
 
-def _report_start(start: float, set_up: dict, start_state: starts.Start, configs: list[Config]) -> runlog.StartTiming:
+def _report_start(start: float, set_up: dict, compiled: compiling.Compiled, configs: list[Config]
+                  ) -> runlog.StartTiming:
     """The "compiled in" line: the start's seconds by part (the task; the restore or the init program; the training
-    program's trace and XLA's compile or cache read; "other" for checks, locks and config files), and the init
-    program's XLA compile on its own thread beside them."""
-    compiled: compiling.Compiled = start_state.training_program
+    program's trace and XLA's compile or cache read; "other" for checks, locks and config files)."""
     compile_s = time.time() - start
     parts = {**set_up, "trace": compiled.trace_s, "xla": compiled.xla_s}
     parts["other"] = compile_s - sum(parts.values())
-    init_beside = (f"; the init program's XLA compile {start_state.init_xla_s:.1f}s alongside"
-                 if start_state.init_xla_s else "")
     lead = configs[0]
     say(f"compiled in {compile_s:.1f}s (task {parts['task']:.1f}s, init {parts['init']:.1f}s, tracing "
-        f"{parts['trace']:.1f}s, XLA {parts['xla']:.1f}s, other {parts['other']:.1f}s{init_beside}); "
+        f"{parts['trace']:.1f}s, XLA {parts['xla']:.1f}s, other {parts['other']:.1f}s); "
         f"{lead.num_iterations} iterations of {lead.batch_size} steps x "
         f"{runlog.count(sum(c.seeds for c in configs), 'agent')}")
-    return runlog.StartTiming(compile_s, {name: round(seconds, 2) for name, seconds in parts.items()},
-                              round(start_state.init_xla_s, 2))
+    return runlog.StartTiming(compile_s, {name: round(seconds, 2) for name, seconds in parts.items()})
 
 
 class _ChunkDone(NamedTuple):
@@ -264,7 +254,7 @@ def _train(trainer: Trainer, configs: list[Config], run_dirs: list[str], layout,
                                done_iterations * lead.batch_size)
     evaluating = any(m.config.eval_episodes for m in members)
     # The evaluations' programs compile on this thread pool while the chunks train: on a GPU the host waits then.
-    evaluation_pool = concurrent.futures.ThreadPoolExecutor(1, thread_name_prefix="evaluation-compile")
+    evaluation_pool = ThreadPoolExecutor(1, thread_name_prefix="evaluation-compile")
 
     # The loop's steps after each chunk, in order: those before the stop is decided, then those after it.
     def write_metrics(done: _ChunkDone) -> None:

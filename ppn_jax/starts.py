@@ -3,8 +3,6 @@ their newest checkpoints, stacked on one agent axis in the runs' order."""
 
 from __future__ import annotations
 
-import concurrent.futures
-from collections.abc import Callable
 from typing import Any, NamedTuple
 
 import jax
@@ -30,23 +28,16 @@ def restore(trainer: Trainer, config: Config, run_dir: str, layout: parallel.Pla
 
 
 class Start(NamedTuple):
-    """Where the runs start: their stacked state, the iteration they share, what `compile_training` returned, and the
-    seconds of XLA's compile of the init program on its own thread (0 when every run resumes)."""
+    """Where the runs start: their stacked state (leaves [agents, ...]) and the iteration they share."""
 
     state: Any
     iteration: int
-    training_program: Any
-    init_xla_s: float
 
 
-def start_states(trainer: Trainer, configs: list[Config], resume_dirs: list[str | None], layout,
-                  compile_training: Callable[[Any], Any]) -> Start:
+def start_states(trainer: Trainer, configs: list[Config], resume_dirs: list[str | None], layout) -> Start:
     """The runs' starting state, their agents stacked in the runs' order: resumed runs restored and verified first
-    (a refused resume raises before anything compiles), then the fresh runs' init program traced, compiled by XLA
-    on a thread of its own while `compile_training(abstract_state)` runs on this one (given the stacked state's shapes
-    and dtypes), and run. Most of a fresh start's init is XLA's compile of the MJX reset, which holds no Python
-    lock, so it overlaps the training program's trace and compile. Writes nothing: a damaged checkpoint or a
-    refused resume leaves every directory as it was."""
+    (a refused resume raises before anything compiles), then the fresh runs' init program compiled and run. Writes
+    nothing: a damaged checkpoint or a refused resume leaves every directory as it was."""
     restored = {d: restore(trainer, c, d, layout) for c, d in zip(configs, resume_dirs, strict=True) if d}
     for config, resume_dir in zip(configs, resume_dirs, strict=True):
         if resume_dir is not None:
@@ -58,18 +49,12 @@ def start_states(trainer: Trainer, configs: list[Config], resume_dirs: list[str 
                           "them apart.")
     fresh = [c for c, r in zip(configs, resume_dirs, strict=True) if r is None]
     if not fresh:
-        state = parallel.stack_on_host([restored[d][0] for d in resume_dirs])
-        return Start(state, saved.pop(), compile_training(parallel.stacked_shape(state, len(state.env_steps))), 0.0)
+        return Start(parallel.stack_on_host([restored[d][0] for d in resume_dirs]), saved.pop())
     args = init_args(fresh)
-    # Traced and lowered here, under this thread's JAX settings; only XLA's compile runs on the other thread.
-    lowered = compiling.lower_program(init_program(trainer), args, out_shardings=parallel.everywhere(layout))
-    with concurrent.futures.ThreadPoolExecutor(1, thread_name_prefix="init-compile") as pool:
-        init_compile = pool.submit(lowered.compile)
-        training_program = compile_training(parallel.stacked_shape(lowered.out_shape, sum(c.seeds for c in configs)))
-        init = init_compile.result()
+    init = compiling.compile_program(init_program(trainer), args, out_shardings=parallel.everywhere(layout))
     initial = init.call(*args)
     if len(fresh) == len(configs):
-        return Start(initial, 0, training_program, init.xla_s)
+        return Start(initial, 0)
     states, first_fresh = [], 0
     for config, resume_dir in zip(configs, resume_dirs, strict=True):
         if resume_dir is None:
@@ -78,4 +63,4 @@ def start_states(trainer: Trainer, configs: list[Config], resume_dirs: list[str 
             first_fresh += config.seeds
         else:
             states.append(restored[resume_dir][0])
-    return Start(parallel.stack_on_host(states), saved.pop(), training_program, init.xla_s)
+    return Start(parallel.stack_on_host(states), saved.pop())

@@ -92,10 +92,11 @@ def test_the_scaling_section_and_figure_come_from_the_result(tmp_path):
     assert (tmp_path / "scaling.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
 
 
-def test_paper_run_times_a_fresh_and_a_cached_start_and_writes_its_json(tmp_path):
+def test_paper_run_times_a_fresh_and_a_cached_start_and_one_with_the_evaluation_compiled_in_turn(tmp_path):
     result = subprocess.run(
         [sys.executable, os.path.join(ROOT, "bench/paper_run.py"), "--task", "toy_balance", "--seeds", "2",
-         "--total_steps", "1024", "--cached_steps", "1024", "--eval_episodes", "1", "--out", str(tmp_path), "--",
+         "--total_steps", "1024", "--cached_steps", "1024", "--eval_episodes", "1", "--in_turn", "--out",
+         str(tmp_path), "--",
          "--num_envs", "8", "--num_minibatches", "4", "--iterations_per_chunk", "2"],
         capture_output=True, text=True, timeout=600, cwd=ROOT,
         env={**os.environ, "XLA_FLAGS": "--xla_force_host_platform_device_count=1"},
@@ -111,6 +112,11 @@ def test_paper_run_times_a_fresh_and_a_cached_start_and_writes_its_json(tmp_path
     assert set(fresh["compile_parts_s"]) >= {"task", "init", "trace", "xla"}
     assert "--compilation_cache FOLDER/cache" in fresh["command"] and fresh["command"].startswith("python train.py")
     assert "| fresh |" in result.stdout and "| cached |" in result.stdout
+    in_turn = report["starts"]["fresh_in_turn"]  # from an empty cache of its own
+    assert in_turn["command"].startswith("python bench/in_turn.py train.py")
+    assert in_turn["wall_s"] > in_turn["compile_s"] > 0
+    assert in_turn["eval_mean_return"] is not None
+    assert "compiling the evaluation beside training saves" in result.stdout
 
 
 def test_the_goals_table_computes_each_figure_from_the_file_it_names():

@@ -98,8 +98,6 @@ def test_sigterm_then_resume_gives_the_uninterrupted_run_bit_for_bit(finished_ru
     for a, b in zip(jax.tree.leaves(whole), jax.tree.leaves(resumed), strict=True):
         np.testing.assert_array_equal(np.asarray(a), np.asarray(b))
     assert rows_without_time(run) == rows_without_time(finished_run)
-    with open(os.path.join(run, "summary.json")) as f:
-        assert json.load(f)["init_xla_s"] == 0  # a resume restores its state: no init program compiled beside
 
 
 def test_resume_refuses_overrides_that_change_the_program(finished_run, capsys):

@@ -59,7 +59,7 @@ def test_train_command_writes_the_run_directory(pendulum_run):
     assert set(summary["final_return_by_seed"]) == {"5", "6"} and summary["env_steps"] == 4096
     parts = summary["compile_parts_s"]  # where the start's time went: set-up, the chunk's trace, XLA's compile
     assert min(parts.values()) >= 0 and abs(sum(parts.values()) - summary["compile_s"]) < 0.05
-    assert summary["init_xla_s"] > 0  # XLA compiled the fresh start's init program on a thread of its own
+    assert parts["init"] > 0 and parts["xla"] > 0  # the fresh start compiled its init program, then training's
     assert any(name.startswith("events") for name in os.listdir(run / "tensorboard"))
     assert {"loss/mean", "loss/std", "loss/min", "loss/max"} <= scalar_tags(run / "tensorboard")  # all seeds
     assert (run / "learning_curve.png").exists() and "eval_mean_return" in summary
