@@ -67,8 +67,8 @@ def test_train_command_writes_the_run_directory(pendulum_run):
 
 
 def test_evaluate_with_render_writes_html_and_mp4(pendulum_run):
-    """The evaluation command with --render on that run (MuJoCo renders through EGL); deterministic, 10 episodes:
-    the run's own final evaluation, whose kept trace the command reads."""
+    """The evaluation command with --render on that run (MuJoCo renders through EGL); deterministic, 10 episodes, as
+    the run's own final evaluation."""
     run = pendulum_run
     result = subprocess.run([sys.executable, "-m", "ppn_jax.evaluate", str(run), "--deterministic", "--render"],
                             capture_output=True, text=True, timeout=900, cwd=ROOT)

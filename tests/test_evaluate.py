@@ -85,7 +85,7 @@ def test_run_seeds_compiles_once_for_many_runs_of_one_task():
     # Loaded twice (as a sweep's ablation loads each run), the env and network are the same objects, so the second
     # run's evaluation reuses the first one's program. The first evaluates as the training command's final
     # evaluation does (log-std [N], no mode named), the second as the evaluation command (a loaded run's [N, A], mpc
-    # at the run's depth): one program, so the command finds the run's kept trace.
+    # at the run's depth): one program, which a process compiles once.
     env, net = tasks.make_env("toy_balance"), make_network("ppn", 2, hidden_size=16)
     assert env is tasks.make_env("toy_balance") and net is make_network("ppn", 2, hidden_size=16)
     seeds = 3
