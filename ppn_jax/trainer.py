@@ -14,6 +14,7 @@ import jax
 import jax.numpy as jnp
 import optax
 from flax import struct
+from jax.flatten_util import ravel_pytree
 
 from ppn_jax import distribution, envs, losses, normalize, rollout, targets, tasks
 from ppn_jax.config import Config, ConfigError
@@ -105,12 +106,14 @@ def check_network(network: Network, shape) -> None:
 
 def make_optimizer(max_grad_norm, learning_rate) -> optax.GradientTransformation:
     """Baselines' optimiser as an optax chain: global-norm clip, Adam (epsilon 1e-5), learning rate. Both numbers may
-    be traced (each agent's own, the rate annealed per iteration); the state's structure does not depend on them."""
-    return optax.chain(
+    be traced (each agent's own, the rate annealed per iteration); the state's structure does not depend on them.
+    It runs on one flat vector of every parameter (`optax.flatten`), so that the clip's norm and Adam's moments are a
+    few kernels on a GPU rather than a few per parameter array; Adam's moments are kept flat, [P]."""
+    return optax.flatten(optax.chain(
         optax.clip_by_global_norm(max_grad_norm),
         optax.scale_by_adam(eps=1e-5),
         optax.scale_by_learning_rate(learning_rate),
-    )
+    ))
 
 
 def make_train(config: Config, shared_with: tuple[Config, ...] = (), env: Any = None,
@@ -253,8 +256,10 @@ def make_train(config: Config, shared_with: tuple[Config, ...] = (), env: Any = 
                                                if batch_advantages else standardized)
             params, opt_state = carry
             grads, metrics = grad_fn(params, minibatch, scheduled_log_std, net, settings, loss_params)
-            updates, opt_state = agent_optimizer.update(grads, opt_state, params)
-            return (optax.apply_updates(params, updates), opt_state), (metrics, optax.global_norm(grads))
+            updates, opt_state = agent_optimizer.update(grads, opt_state)
+            # The norm of the flat vector that the clip reads: one reduction, which XLA shares with the clip's.
+            grad_norm = optax.global_norm(ravel_pytree(grads)[0])
+            return (optax.apply_updates(params, updates), opt_state), (metrics, grad_norm)
 
         def epoch(carry, epoch_key):
             order = jax.random.permutation(epoch_key, T * E)

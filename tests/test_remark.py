@@ -12,6 +12,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
+from jax.flatten_util import ravel_pytree
 
 from ppn_jax import Config, hyperparams, make_train, rollout
 
@@ -86,9 +87,10 @@ def ppo2_update(net, state, traj, config, value_loss, learning_rate=None, log_st
 
     grad = jax.jit(jax.grad(loss))
     params = p0
-    # Adam's moments carry over from the earlier iterations (zero before the first): optax's chain holds them second.
-    adam = state.opt_state[1]
-    m, v2, step = adam.mu["net"], adam.nu["net"], int(adam.count)
+    # Adam's moments carry over from the earlier iterations (zero before the first): optax's chain holds them second,
+    # flat over every parameter.
+    adam, unravel = state.opt_state[1], ravel_pytree(state.params)[1]
+    m, v2, step = unravel(adam.mu)["net"], unravel(adam.nu)["net"], int(adam.count)
     b1, b2 = 0.9, 0.999
     _, update_key = jax.random.split(state.key)
     size = T * E // config.num_minibatches
