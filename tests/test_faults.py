@@ -164,6 +164,21 @@ def test_a_checksum_mismatch_is_caught(run, capsys):
     assert code == 2 and f"array {name} does not match its checksum" in one_sentence(err)
 
 
+def test_a_checkpoint_of_another_training_state_is_refused_in_one_sentence(run, capsys, monkeypatch):
+    """A checkpoint whose arrays are not those this version trains is named, not misread: here the optimiser's
+    moments kept per parameter array, against the flat vector the saved run trained with."""
+    import optax
+
+    from ppn_jax import trainer
+
+    monkeypatch.setattr(trainer, "make_optimizer", lambda clip, rate: optax.chain(
+        optax.clip_by_global_norm(clip), optax.scale_by_adam(eps=1e-5), optax.scale_by_learning_rate(rate)))
+    before = snapshot(run)
+    code, err = resume(capsys, run, "--total_steps", "4096")
+    assert code == 2 and "holds another training state than this version of ppn_jax trains" in one_sentence(err)
+    assert snapshot(run) == before
+
+
 def test_a_resume_cannot_shorten_or_repeat_a_finished_run(run, capsys):
     before = snapshot(run)
     code, err = resume(capsys, run, "--total_steps", "1024")
