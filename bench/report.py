@@ -264,7 +264,8 @@ def kernels(result: dict) -> tuple[str, list[str]]:
     the op names that dominate its body."""
     depth = f" d={result['depth']}" if result.get("depth") else ""
     depth += f", {result['label']}" if result.get("label") else ""  # a count kept beside the current code's
-    title = (f"## {result['card']}: kernels of {result['task']}, {result['algo']}{depth} ({result['seeds']} seeds x "
+    seeds = f"{result['seeds']} seed" + "s" * (result["seeds"] != 1)
+    title = (f"## {result['card']}: kernels of {result['task']}, {result['algo']}{depth} ({seeds} x "
              f"{result['num_envs']} envs x {result['unroll_length']} steps, {result['num_minibatches']} minibatches, "
              f"{result['num_epochs']} epochs; jax {result['jax_version']})")
     out = ["| loop | trip count | kernels per pass | most frequent in its body |", "| --- | ---: | ---: | --- |"]

@@ -172,6 +172,15 @@ runs:
     minibatch step, ten epochs of 32 over.
   kernels-cpu-ant-ppo2.json: |
     The same for PPO2: its minibatch step evaluates the heads on one state per sample, without the transition.
+  kernels-cpu-gym-Hopper-v4-newton4-ppo2.json: |
+    `python bench/kernels.py --task gym/Hopper-v4:newton4 --algo ppo2 --seeds 1 --num_envs 15 --out bench/results`
+    on a 2-core CPU (mujoco-mjx 4.2.0): where one env step of Gymnasium's hopper goes. The rollout step's loop of
+    4 is the task's frame skip, four physics steps, and each holds four data-dependent loops, the constraint
+    solver of each of RK4's four stages; every pass of such a loop is one solver iteration, about 220 kernels
+    (`:newton4` stops it after at most 4). Up to 4 x 4 x 4 solver iterations then come on top of the step's
+    counted kernels, each waiting on the one before whatever the number of envs, which is why one step's
+    latency, not the batch, bounds this task: fewer kernels per solver iteration, fewer iterations, or loops
+    that stay on the device are the levers.
   gym-model-changes.json: |
     `python bench/gym_tasks.py --measure model_changes --tasks Ant-v4 --steps 300` on a CPU: Ant-v4's model in MJX
     and in MuJoCo, both in float64, one MJX step from each MuJoCo state along a MuJoCo trajectory. With the joint
