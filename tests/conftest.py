@@ -82,7 +82,8 @@ def compiled_programs():
 
 # The full tier (`-m full`, which .ci/run runs after the default tier): the files whose tests start subprocesses,
 # run the notebooks or the README's lines, compare MJX with Gymnasium step by step, or start several processes;
-# minutes each on 2 cores. A test elsewhere that starts training processes is marked `full` itself.
+# minutes each on 2 cores. A test elsewhere that starts processes, or trains or compiles for half a minute or more
+# on 2 cores, is marked `full` itself.
 FULL_FILES = ("test_gym_tasks.py", "test_multiprocess.py", "test_notebooks.py", "test_bench.py", "test_checkpoint.py",
               "test_command.py", "test_cpu_scheduler.py", "test_parallel.py", "test_gym_resets.py", "test_readme.py")
 

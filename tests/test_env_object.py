@@ -28,6 +28,7 @@ class Point(Env):
         return state.replace(pipeline_state=x, obs=x, reward=-jnp.sum(x**2), done=jnp.zeros(()))
 
 
+@pytest.mark.full  # training, a resume and an evaluation through the command's path
 def test_an_env_object_trains_resumes_and_evaluates(tmp_path):
     config = Config(task="point", num_envs=16, unroll_length=32, num_minibatches=4, episode_length=50,
                     total_steps=16 * 32 * 12, seeds=2, run_dir=str(tmp_path), run_name="point", eval_episodes=2,

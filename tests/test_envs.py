@@ -61,7 +61,8 @@ def test_per_segment_resets_restart_ended_envs_from_the_segments_fresh_states():
     assert int(jnp.sum(traj.step.truncated)) == 8 * 5
 
 
-@pytest.mark.parametrize("task", [pytest.param("swimmer", marks=pytest.mark.slow), "inverted_pendulum"])
+@pytest.mark.parametrize("task", [pytest.param("swimmer", marks=pytest.mark.slow),
+                                  pytest.param("inverted_pendulum", marks=pytest.mark.full)])
 def test_mjx_task_steps_with_a_stable_compiled_type(task):
     """Real MJX: reset and step compile once; a stepped state has the reset state's types (no weak types)."""
     env = tasks.make_env(task)

@@ -100,6 +100,7 @@ def test_the_persistent_compilation_cache_is_on_by_default(tmp_path, monkeypatch
         jax.config.update("jax_compilation_cache_dir", before)
 
 
+@pytest.mark.full  # wandb's offline writer starts a process of its own
 def test_wandb_offline_logs_statistics_over_seeds(tmp_path, monkeypatch):
     monkeypatch.setenv("WANDB_MODE", "offline")
     monkeypatch.setenv("WANDB_SILENT", "true")

@@ -43,6 +43,7 @@ def write_spec(tmp_path):
     return str(path)
 
 
+@pytest.mark.full  # four sweep commands of training, half a minute on 2 cores
 def test_sweep_stops_in_time_resumes_and_skips_finished_runs(tmp_path, capsys, compiled_programs):
     spec_path = write_spec(tmp_path)
     spec, configs = specs.load_spec(spec_path)
@@ -495,6 +496,7 @@ def test_ppn_is_set_against_ppo2_on_its_own_network_and_settings():
                          f"| 3 | 2000.0 +- 163.3 | {p:.3f} | {'behind' if p < 0.05 else 'level'} |", ""]
 
 
+@pytest.mark.full  # a shipped spec's runs, trained whole
 def test_a_shipped_spec_trains_into_folders_of_ones_own(tmp_path, capsys):
     """--results and --runs_dir send a spec's results and run directories elsewhere, so a spec whose results are
     committed trains again instead of skipping every run."""
