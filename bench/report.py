@@ -15,7 +15,10 @@ import glob
 import json
 import os
 
+import numpy as np
 import yaml
+
+from ppn_jax.analysis import pm, welch_p
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 
@@ -288,8 +291,29 @@ def kernels(result: dict) -> tuple[str, list[str]]:
     return title, out + [""]
 
 
-SECTIONS = {"kernels": kernels, "gym_speed": gym_speed, "gym_agreement": gym_agreement,
-            "gym_model_changes": gym_model_changes, "scaling": scaling, "paper_run": paper_run}
+def learning_check(result: dict) -> tuple[str, list[str]]:
+    """(heading, table) of a lever's learning check: per task, the final and evaluation returns (mean +- std over
+    seeds) with the code after and before the lever, and Welch's p between them."""
+    after, before = result["labels"]
+    title = f"## Learning check: {result['lever']}"
+    out = [f"| task | seeds x steps | final, {after} | final, {before} | p | eval, {after} | eval, {before} | p |",
+           "| --- | --- | ---: | ---: | ---: | ---: | ---: | ---: |"]
+    for row in result["tasks"]:
+        cells = []
+        for key in ("final_return_by_seed", "eval_return_by_seed"):
+            sides = [list(row[side][key].values()) for side in ("after", "before")]
+            p = welch_p(*sides)
+            cells += [pm(np.mean(v), np.std(v)) for v in sides] + ["" if p is None else f"{p:.2f}"]
+        out.append(f"| {row['task']} | {row['seeds']} x {row['env_steps']:,} | " + " | ".join(cells) + " |")
+    versions = result["tasks"][0]["after"].get("versions", {})
+    out += ["", f"`{result['command']}` on {result['tasks'][0]['after'].get('device_kind', '?')} (jax "
+            f"{versions.get('jax', '?')}, mujoco-mjx {versions.get('mujoco-mjx', '?')}), each side from its own code."]
+    return title, out + [""]
+
+
+SECTIONS = {"kernels": kernels, "learning_check": learning_check, "gym_speed": gym_speed,
+            "gym_agreement": gym_agreement, "gym_model_changes": gym_model_changes, "scaling": scaling,
+            "paper_run": paper_run}
 
 
 def render(results_dir: str, words: dict) -> str:

@@ -157,21 +157,30 @@ runs:
     (brax's `n_frames`), 1,040 of its 1,275 kernels: the 32 rollout steps are 40,800 of the iteration's 72,298
     kernels and the 10 epochs of the update 31,070, so the simulator, not the update, holds most of them. The
     minibatch step's 96 are the encoder, the transition twice and the three heads, forward and backward, the
-    global-norm clip and Adam, counted with the optimiser still run per parameter array (before `optax.flatten`:
-    the mechanisms' table).
+    global-norm clip and Adam, counted with the optimiser still run per parameter array and the heads one by one
+    (before `optax.flatten` and the heads' one matmul: the mechanisms' table).
   kernels-NVIDIA_H200-ant-ppo2.json: |
     The same for PPO2 on the same card: the rollout is the same 40,800 kernels, the minibatch step 48.
   kernels-cpu-ant-ppn-d2.json: |
     `python bench/kernels.py --task ant --algo ppn --depth 2 --seeds 15 --out bench/results` on a 2-core CPU
     (mujoco-mjx 4.2.0). XLA's CPU backend fuses otherwise than the GPU's (its `ynn_fusion`s are its matrix
     kernels), so these counts show where the kernels lie, not a GPU's totals. The minibatch step holds the
-    encoder, the transition twice and the three heads, forward and backward, and the optimiser on one flat vector.
+    encoder, the transition twice and the three heads as one matmul, forward and backward, and the optimiser on one
+    flat vector.
+  kernels-cpu-ant-ppn-d2-separate-heads.json: |
+    The same count, same machine and versions, with the three heads evaluated one by one (a matmul each, the
+    reward's on [s, a]): their one matmul saves the difference in the minibatch step, ten epochs of 32 over.
   kernels-cpu-ant-ppn-d2-per-array.json: |
     The same count, same machine and versions, with the optimiser run on each parameter array (optax's chain
-    without `optax.flatten`, the grad-norm metric summed per array): the flat vector saves the difference in the
-    minibatch step, ten epochs of 32 over.
+    without `optax.flatten`, the grad-norm metric summed per array) and the heads one by one: against the count
+    with the heads one by one, the flat vector saves the difference in the minibatch step, ten epochs of 32 over.
+  learning-check-heads.json: |
+    The heads as one matmul change results in float rounding. Whether that moves what PPN d=2 learns: 5 seeds per
+    side on two tasks, trained by the code with the one matmul and by the code before it (`python
+    bench/learning_check.py` pairs the run directories; Welch's p between the sides).
   kernels-cpu-ant-ppo2.json: |
-    The same for PPO2: its minibatch step evaluates the heads on one state per sample, without the transition.
+    The same for PPO2: its minibatch step evaluates the policy and value heads (one matmul) on one state per
+    sample, without the transition.
   kernels-cpu-gym-Hopper-v4-newton4-ppo2.json: |
     `python bench/kernels.py --task gym/Hopper-v4:newton4 --algo ppo2 --seeds 1 --num_envs 15 --out bench/results`
     on a 2-core CPU (mujoco-mjx 4.2.0): where one env step of Gymnasium's hopper goes. The rollout step's loop of
@@ -242,6 +251,7 @@ levers: |
   | XLA's command buffers over the loops | `XLA_FLAGS=--xla_gpu_enable_command_buffer=+WHILE,+CONDITIONAL` | the two H100 paper-run tables, one process pair: training within a few percent of the plain run's, so each minibatch step waits on the one before, not on kernel launches | off |
   | bfloat16 layers (parameters, gradients and losses stay float32) | `network_dtype: bfloat16` | the "bfloat16 layers" rows; each layer rounds to about 0.4% (outputs within a few percent of float32's, a toy run still learns: tested) | off |
   | the optimiser on one flat vector of every parameter (`optax.flatten`), the grad-norm metric read off the same vector | always | kernels of ant, PPN d=2 on a 2-core CPU, `python bench/kernels.py --task ant --algo ppn --depth 2 --seeds 15`: the two CPU PPN tables, flat against per parameter array; not timed on a GPU yet. Not bitwise: the norm sums in another order, so results differ in float rounding (the exactness tests pass unchanged) | always |
+  | the policy, value and reward heads as one matmul (their kernels side by side, zeros where the action meets the policy and value columns) | always for PPN's network (a subclass that changes a head is evaluated head by head) | kernels of ant, PPN d=2 on a 2-core CPU, the same command: the CPU PPN tables, one matmul against heads one by one; not timed on a GPU yet. Not bitwise: the matmul sums in another order, so results differ in float rounding; a 5-seed check on two tasks: its learning-check table | always |
   | nothing compiled at a start but the run's programs (seeds become keys inside the programs, settings are numpy scalars) | always | the test suite checks that a sweep's start and resume compile only the init, the training chunk and the evaluations; a cached start of `python train.py --task ant --seeds 15 --total_steps 20480 --eval_episodes 0` on an H200 (jax 0.11.2): 37.4 s compile first, 5.3 s from the cache; on a 2-core CPU (jax 0.10.2), `python train.py --task ant --seeds 15 --total_steps 2048 --iterations_per_chunk 1 --eval_episodes 0` twice: 50.1 s, then 1.8 s | always |
   | one program for every run length (`total_steps` is a program argument) | always | 2-core CPU (jax 0.10.2), `python train.py --task inverted_pendulum --seeds 2 --num_envs 16 --num_minibatches 4 --iterations_per_chunk 2 --eval_episodes 0 --total_steps 4096`, then a resume to 8192 and a new run of 12288: compiled in 65.5, 56.9 and 50.5 s before, 71.0, 3.7 and 3.1 s after | always |
   | the final evaluation's program compiled while the chunks train | always | 2-core CPU, `python -m ppn_jax --task ant --seeds 15 --total_steps 20480 --iterations_per_chunk 1 --eval_episodes 10`, fresh caches, alternating: 140.8 and 138.3 s wall without, 131.4 and 126.4 s with, the same evaluation return; on the H100 paper run the fresh start's evaluation (1.8 s) took no longer than the cached start's (2.9 s); `python bench/paper_run.py --task ant --in_turn --tag in-turn` measures it on a card | always |

@@ -245,3 +245,29 @@ def test_cleanrl_logs_become_a_result_with_our_final_return(tmp_path):
     saved = json.loads(out.read_text())
     assert saved["final_return_by_seed"] == {"0": sum(range(21, 41)) / 20}
     assert saved["curves"]["0"]["env_steps"][:2] == [2048, 4096] and saved["source"]["command"] == "cleanrl ..."
+
+
+def test_a_learning_check_pairs_two_runs_and_its_table_computes_welch_p(tmp_path):
+    sys.path.insert(0, os.path.join(ROOT, "bench"))
+    import learning_check
+    import report
+
+    from ppn_jax.analysis import welch_p
+
+    returns = {"after": [100.0, 120.0, 110.0], "before": [90.0, 130.0, 95.0]}
+    for side, values in returns.items():
+        (tmp_path / side).mkdir()
+        (tmp_path / side / "summary.json").write_text(json.dumps({
+            "task": "hopper", "seeds": 3, "env_steps": 6144, "final_return_by_seed": dict(enumerate(values)),
+            "eval_return_by_seed": dict(enumerate(values)), "device_kind": "cpu", "versions": {"jax": "x"}}))
+    out = tmp_path / "check.json"
+    args = ["--lever", "a lever", "--labels", "new", "old", "--command", "python train.py ...", "--out", str(out)]
+    assert learning_check.main([*args, str(tmp_path / "after"), str(tmp_path / "before")]) == 0
+    title, rows = report.learning_check(json.loads(out.read_text()))
+    p = f"{welch_p(returns['after'], returns['before']):.2f}"
+    assert title == "## Learning check: a lever"
+    sides = f"110.0 +- 8.2 | 105.0 +- 17.8 | {p}"
+    assert rows[2] == f"| hopper | 3 x 6,144 | {sides} | {sides} |"
+    (tmp_path / "before" / "summary.json").write_text(json.dumps({"task": "walker2d", "seeds": 3, "env_steps": 6144}))
+    with pytest.raises(SystemExit, match="differ in task"):
+        learning_check.main([*args, str(tmp_path / "after"), str(tmp_path / "before")])
