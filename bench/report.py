@@ -15,10 +15,9 @@ import glob
 import json
 import os
 
-import numpy as np
 import yaml
 
-from ppn_jax.analysis import pm, welch_p
+from ppn_jax.analysis import pm, stats, welch_p
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 
@@ -301,9 +300,9 @@ def learning_check(result: dict) -> tuple[str, list[str]]:
     for row in result["tasks"]:
         cells = []
         for key in ("final_return_by_seed", "eval_return_by_seed"):
-            sides = [list(row[side][key].values()) for side in ("after", "before")]
-            p = welch_p(*sides)
-            cells += [pm(np.mean(v), np.std(v)) for v in sides] + ["" if p is None else f"{p:.2f}"]
+            sides = [row[side][key] for side in ("after", "before")]
+            p = welch_p(*(list(by_seed.values()) for by_seed in sides))
+            cells += [pm(*stats(by_seed)) for by_seed in sides] + ["" if p is None else f"{p:.2f}"]
         out.append(f"| {row['task']} | {row['seeds']} x {row['env_steps']:,} | " + " | ".join(cells) + " |")
     versions = result["tasks"][0]["after"].get("versions", {})
     out += ["", f"`{result['command']}` on {result['tasks'][0]['after'].get('device_kind', '?')} (jax "
