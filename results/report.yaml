@@ -86,8 +86,8 @@ claim: |
   best variant of the baseline experiment, the real state's terms at full weight) against the strongest PPO2
   found for its task: baselines' configuration, unless a rung of the ladder or the paper's settings beats it at
   p < 0.05 (on halfcheetah the std schedule does, on swimmer the 8 x 256 layout). Ant and humanoid have no
-  calibration run, so their PPO2 is the paper's settings'. The variant has trained on seven tasks so far, not
-  yet on humanoid (`configs/sweeps/gym_real_state_full.yaml` runs it on all eight). p: Welch's test; ahead or
+  calibration run, so their PPO2 is the paper's settings'. The variant's runs are
+  `configs/sweeps/gym_real_state_full.yaml`, on all eight tasks. p: Welch's test; ahead or
   behind at p < 0.05, level otherwise. PPN in baselines' configuration is set against PPO2 on its own network
   in the next table.
 claim_after: |
@@ -98,7 +98,7 @@ claim_after: |
   halfcheetah as they are, and still behind on walker2d and on swimmer, whose strongest PPO2 owes its lead to
   the 8 x 256 layout. PPN stays ahead on inverted_double_pendulum (PPN's 5 seeds against 15 of PPO2) and level on
   inverted_pendulum, and on ant and humanoid, which have no calibrated baseline, it is level with the
-  paper-setting PPO2, the variant included on ant.
+  paper-setting PPO2 at d=1 and d=2; the variant is level on ant and ahead on humanoid.
 # What the claim's prose says of each row of its table; the page writer refuses a page whose results disagree.
 claim_verdicts:
   hopper: {d=1: behind, d=2: behind, d=2 with real state full weight: level}
@@ -107,7 +107,7 @@ claim_verdicts:
   halfcheetah: {d=1: level, d=2: level, d=2 with real state full weight: level}
   inverted_pendulum: {d=1: level, d=2: level, d=2 with real state full weight: level}
   inverted_double_pendulum: {d=1: ahead, d=2: ahead, d=2 with real state full weight: ahead}
-  humanoid: {d=1: level, d=2: level}
+  humanoid: {d=1: level, d=2: level, d=2 with real state full weight: ahead}
   ant: {d=1: level, d=2: level, d=2 with real state full weight: level}
 same_network: |
   PPN needs PPN's network (a shared encoder feeding the transition), and the ladder shows that network costs PPO2
@@ -372,7 +372,9 @@ experiments:
       after iteration 20 and resumed from its checkpoint); hopper's seeds 5-14 on an H200 with jax 0.11.2, mujoco
       4.0.1 and mujoco-mjx 3.17.0, in one program (10 agents); on an H100 with the same versions, walker2d's seeds
       5-14 in one program (10 agents), ant's (15 agents), and halfcheetah's 15 seeds in one program, stopped at a
-      deadline after iteration 220 of 490 and resumed from its checkpoint on the same card.
+      deadline after iteration 220 of 490 and resumed from its checkpoint on the same card; humanoid's 15 seeds
+      on an H200 with the same versions, in one program, stopped at a deadline after iteration 190 of 490 and
+      resumed from its checkpoint on the same card.
     findings: |
       On inverted_double_pendulum every seed's final policy reaches the episode's cap in the deterministic
       evaluation, PPO2's as well: the training returns, which include the sampling noise, are what separates the
@@ -392,8 +394,10 @@ experiments:
       seeds that end at more than twice PPO2's best, while its other seeds end where PPO2's do. PPN d=1's seeds
       are the steadiest and mostly end below PPO2's middle. The variant row, the real state's terms at full
       weight, is ahead of both PPO2 and PPN d=2 on hopper, as on brax's hopper (the baseline page), and level
-      with both on the other tasks it has trained on: on walker2d and ant with the highest mean of the four rows,
-      on halfcheetah between PPN d=2 and PPO2.
+      with both on the other tasks: on walker2d and ant with the highest mean of the four rows, on halfcheetah
+      between PPN d=2 and PPO2. On humanoid it has the highest mean of the four rows and is ahead of PPO2, where
+      PPN d=2 is at the edge of significance, but level with PPN d=2: six of its 15 seeds end above PPO2's best
+      and two below PPO2's median.
   ppn_check_983k:
     title: "A first check on hopper, PPO2 and PPN d=2 at 983K steps"
     question: |
