@@ -223,13 +223,22 @@ def paper_run(result: dict) -> tuple[str, list[str]]:
 
 
 def _value(result: dict, path: str) -> float | None:
-    """A figure of a result by its dotted path; `split.NAME` is a figure of `split_us`."""
+    """A figure of a result by its dotted path; `split.NAME` is a figure of `split_us`, `loop.ROLE` the kernels per
+    pass of a kernel count's loop of that role, at any depth."""
     if path.startswith("split."):
         return split_us(result).get(path.removeprefix("split."))
+    if path.startswith("loop."):
+        return next((loop["kernels_per_pass"] for loop in _loops(result.get("loops", []))
+                     if loop["role"] == path.removeprefix("loop.")), None)
     value = result
     for key in path.split("."):
         value = value.get(key) if isinstance(value, dict) else None
     return value
+
+
+def _loops(loops: list[dict]) -> list[dict]:
+    """A kernel count's loops, each followed by the loops inside it."""
+    return [nested for loop in loops for nested in (loop, *_loops(loop["loops"]))]
 
 
 def goals(results: dict[str, dict], rows: list[dict]) -> list[str]:

@@ -76,7 +76,10 @@ goals:
       file: h100-ant-throughput.json
       of: ppo2_sps
       over: brax_ppo_sps
-      goal: {at_least: 1.5}
+      goal: {at_least: 2.0}
+      why: |
+        PPO2's own updates (the next row's why): brax's PPO runs the same ten epochs on the same batch, so the
+        ratio moves only with what one update step costs in each, and both steps are chains of small kernels.
     - what: "throughput setting: PPO2 / raw simulator"
       file: h200-ant-throughput.json
       of: ppo2_sps
@@ -125,6 +128,50 @@ goals:
         XLA's command buffers, the lever aimed at that latency, left training within a few percent (the mechanisms' table).
         Meeting the goal needs fewer sequential steps (larger minibatches or fewer epochs, which change the
         algorithm) or a minibatch step several times faster; the start and the evaluation come on top.
+    - what: "paper setting, as above, on an H200 with the flat optimiser and the heads as one matmul"
+      file: h200-ant-paper-run-in-turn.json
+      of: starts.fresh.wall_s
+      unit: " s"
+      digits: 0
+      goal: {at_most: 60}
+      why: |
+        the compile and the training each take most of the goal (the H200 paper-run table's fresh row). Training
+        runs 490 iterations of the H200 kernel count's 66,834 kernels, about 2.4 us a kernel, and the 32 rollout
+        steps hold 40,800 of each iteration's kernels, the update's 10 epochs 25,630. So even the next row's goal
+        met, 40 kernels per minibatch step, would leave 54,354 kernels an iteration, about 64 s of training at the
+        same rate: the goal needs a cheaper env step (MJX's ant, five physics substeps a step) as much as a
+        cheaper update.
+    - what: "kernels per PPN d=2 minibatch step (H200; an H100 compiles for the same compute capability)"
+      file: kernels-NVIDIA_H200-ant-ppn-d2.json
+      of: loop.minibatch step
+      digits: 0
+      goal: {at_most: 40}
+      why: |
+        the step's forward and backward matmuls alone are 20 kernels (the table's gemm fusions: the encoder, the
+        transition twice and the heads, each layer's forward, input gradient and weight gradient), its reductions
+        (the loss's means, the bias gradients, the global norm) 12 and its writes of the step's metrics into the
+        epoch's stacked outputs 11; the flat optimiser and the heads' one matmul took it from 96 to 79 (the
+        per-array table). Reaching 40 needs the layers' backward passes fused across layers, which XLA does not do
+        for dots.
+    - what: "one step of gym/Hopper-v4:newton4 (H200, 960 envs; a step's latency, which fewer envs do not shorten)"
+      file: h200-gym-speed.json
+      of: num_envs
+      over: sps.Hopper-v4:newton4
+      unit: " s"
+      digits: 4
+      goal: {at_most: 0.002}
+      why: |
+        the kernel count of its env step (the CPU hopper table): about 5,400 counted kernels a step, and on top of
+        them the constraint solver's data-dependent loops, four physics steps of four RK4 stages each, each stage
+        up to 4 solver iterations of about 220 kernels, every iteration waiting on its loop's condition before the
+        next starts. XLA's command buffers over while loops, the lever that would keep those loops on the card,
+        are not measured on this task yet.
+    - what: "the whole paper study, `python -m ppn_jax.sweep configs/sweeps/baseline.yaml`, on one H100"
+      file: h100-baseline-sweep.json
+      of: wall_s
+      unit: " s"
+      digits: 0
+      goal: {at_most: 1200}
     - what: "compile of one training program, first start"
       file: h100-ant-paper-run.json
       of: starts.fresh.compile_s
@@ -156,11 +203,16 @@ runs:
     (mujoco-mjx 3.17.0, brax 0.14.2). The rollout step's inner loop of 5 is the env step's five physics substeps
     (brax's `n_frames`), 1,040 of its 1,275 kernels: the 32 rollout steps are 40,800 of the iteration's 72,298
     kernels and the 10 epochs of the update 31,070, so the simulator, not the update, holds most of them. The
-    minibatch step's 96 are the encoder, the transition twice and the three heads, forward and backward, the
-    global-norm clip and Adam, counted with the optimiser still run per parameter array and the heads one by one
-    (before `optax.flatten` and the heads' one matmul: the mechanisms' table).
+    minibatch step's 79 are the encoder, the transition twice and the heads as one matmul, forward and backward,
+    and the global-norm clip and Adam on one flat vector.
+  kernels-NVIDIA_H200-ant-ppn-d2-per-array.json: |
+    The same count, same card and versions, with the optimiser run on each parameter array and the heads one by
+    one: the minibatch step's 96 against 79 is what the two levers save together, ten epochs of 32 over (the
+    iteration's 72,298 against 66,834).
   kernels-NVIDIA_H200-ant-ppo2.json: |
-    The same for PPO2 on the same card: the rollout is the same 40,800 kernels, the minibatch step 48.
+    The same for PPO2 on the same card: the rollout is the same 40,800 kernels, the minibatch step 45.
+  kernels-NVIDIA_H200-ant-ppo2-per-array.json: |
+    PPO2's count before the same two levers, same card and versions: 48 kernels per minibatch step.
   kernels-cpu-ant-ppn-d2.json: |
     `python bench/kernels.py --task ant --algo ppn --depth 2 --seeds 15 --out bench/results` on a 2-core CPU
     (mujoco-mjx 4.2.0). XLA's CPU backend fuses otherwise than the GPU's (its `ynn_fusion`s are its matrix
@@ -224,6 +276,12 @@ runs:
     `python bench/paper_run.py --task ant`: the paper's study (15 seeds x 1M steps, PPN d=2, the final evaluation
     of 10 episodes per seed) as one `train.py` command from an empty compilation cache, then a 20,480-step start
     of the same program from the cache it left.
+  h200-ant-paper-run-in-turn.json: |
+    `python bench/paper_run.py --task ant --in_turn --tag in-turn` on an H200, with the flat optimiser and the
+    heads as one matmul: the fresh and cached starts as above, then a third start, fresh from an empty cache of its
+    own, with the final evaluation compiled after training instead of on a thread beside it (the mechanisms'
+    table). The evaluation returns differ between the two fresh starts because the GPU's scatters and reductions
+    do not sum in a fixed order.
   h100-ant-paper-run-cmdbuf.json: |
     The same pair under XLA's command buffers, right after the plain pair on the same machine (the mechanisms' table).
   h100-ant-scaling.json: |
@@ -250,11 +308,11 @@ levers: |
   | minibatches gathered by index instead of a permuted copy of the batch per epoch | `minibatch_gather: index` | the "gathered by index" rows: the same values reach the loss (tested); it matters only where the batch nearly fills the card's memory | off |
   | XLA's command buffers over the loops | `XLA_FLAGS=--xla_gpu_enable_command_buffer=+WHILE,+CONDITIONAL` | the two H100 paper-run tables, one process pair: training within a few percent of the plain run's, so each minibatch step waits on the one before, not on kernel launches | off |
   | bfloat16 layers (parameters, gradients and losses stay float32) | `network_dtype: bfloat16` | the "bfloat16 layers" rows; each layer rounds to about 0.4% (outputs within a few percent of float32's, a toy run still learns: tested) | off |
-  | the optimiser on one flat vector of every parameter (`optax.flatten`), the grad-norm metric read off the same vector | always | kernels of ant, PPN d=2 on a 2-core CPU, `python bench/kernels.py --task ant --algo ppn --depth 2 --seeds 15`: the two CPU PPN tables, flat against per parameter array; not timed on a GPU yet. Not bitwise: the norm sums in another order, so results differ in float rounding (the exactness tests pass unchanged) | always |
-  | the policy, value and reward heads as one matmul (their kernels side by side, zeros where the action meets the policy and value columns) | always for PPN's network (a subclass that changes a head is evaluated head by head) | kernels of ant, PPN d=2 on a 2-core CPU, the same command: the CPU PPN tables, one matmul against heads one by one; not timed on a GPU yet. Not bitwise: the matmul sums in another order, so results differ in float rounding; a 5-seed check on two tasks: its learning-check table | always |
+  | the optimiser on one flat vector of every parameter (`optax.flatten`), the grad-norm metric read off the same vector | always | kernels of ant, PPN d=2 on a 2-core CPU, `python bench/kernels.py --task ant --algo ppn --depth 2 --seeds 15`: the two CPU PPN tables, flat against per parameter array; on an H200 with the heads' one matmul together (the H200 PPN tables). Not timed apart on a card. Not bitwise: the norm sums in another order, so results differ in float rounding (the exactness tests pass unchanged) | always |
+  | the policy, value and reward heads as one matmul (their kernels side by side, zeros where the action meets the policy and value columns) | always for PPN's network (a subclass that changes a head is evaluated head by head) | kernels of ant, PPN d=2 on a 2-core CPU, the same command: the CPU PPN tables, one matmul against heads one by one; on an H200 with the flat optimiser together (the H200 PPN tables). Not bitwise: the matmul sums in another order, so results differ in float rounding; a 5-seed check on two tasks: its learning-check table | always |
   | nothing compiled at a start but the run's programs (seeds become keys inside the programs, settings are numpy scalars) | always | the test suite checks that a sweep's start and resume compile only the init, the training chunk and the evaluations; a cached start of `python train.py --task ant --seeds 15 --total_steps 20480 --eval_episodes 0` on an H200 (jax 0.11.2): 37.4 s compile first, 5.3 s from the cache; on a 2-core CPU (jax 0.10.2), `python train.py --task ant --seeds 15 --total_steps 2048 --iterations_per_chunk 1 --eval_episodes 0` twice: 50.1 s, then 1.8 s | always |
   | one program for every run length (`total_steps` is a program argument) | always | 2-core CPU (jax 0.10.2), `python train.py --task inverted_pendulum --seeds 2 --num_envs 16 --num_minibatches 4 --iterations_per_chunk 2 --eval_episodes 0 --total_steps 4096`, then a resume to 8192 and a new run of 12288: compiled in 65.5, 56.9 and 50.5 s before, 71.0, 3.7 and 3.1 s after | always |
-  | the final evaluation's program compiled while the chunks train | always | 2-core CPU, `python -m ppn_jax --task ant --seeds 15 --total_steps 20480 --iterations_per_chunk 1 --eval_episodes 10`, fresh caches, alternating: 140.8 and 138.3 s wall without, 131.4 and 126.4 s with, the same evaluation return; on the H100 paper run the fresh start's evaluation (1.8 s) took no longer than the cached start's (2.9 s); `python bench/paper_run.py --task ant --in_turn --tag in-turn` measures it on a card | always |
+  | the final evaluation's program compiled while the chunks train | always | 2-core CPU, `python -m ppn_jax --task ant --seeds 15 --total_steps 20480 --iterations_per_chunk 1 --eval_episodes 10`, fresh caches, alternating: 140.8 and 138.3 s wall without, 131.4 and 126.4 s with, the same evaluation return; on the H100 paper run the fresh start's evaluation (1.8 s) took no longer than the cached start's (2.9 s); on an H200, `python bench/paper_run.py --task ant --in_turn --tag in-turn`: the fresh start 141.9 s with it, 157.7 s without (10.0% of that run), at the bar a mechanism kept for speed must reach | always |
 
   A start compiles the init program before the training program, not beside it on a thread: on the H100 paper
   run (the plain table, measured with that thread) the init program's XLA compile took 18.2 s of the fresh

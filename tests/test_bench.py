@@ -125,18 +125,23 @@ def test_the_goals_table_computes_each_figure_from_the_file_it_names():
 
     throughput = {"raw_env_sps": 2e6, "ppo2_sps": 1e6, "ppo2_1_epoch_sps": 1.25e6, "epochs": 10}
     run = {"starts": {"fresh": {"wall_s": 100.0}}}
+    count = {"loops": [{"role": "epoch", "kernels_per_pass": 900, "loops": [
+        {"role": "minibatch step", "kernels_per_pass": 79, "loops": []}]}]}
     rows = [{"what": "ppo2 / raw", "file": "t.json", "of": "ppo2_sps", "over": "raw_env_sps", "goal": {"at_least": 0.8},
              "why": "the\n  updates"},
             {"what": "free rollout", "file": "t.json", "of": "split.ceiling_without_rollout",
              "goal": {"at_least": 0.8}},
             {"what": "wall", "file": "r.json", "of": "starts.fresh.wall_s", "unit": " s", "digits": 0,
              "goal": {"at_most": 60}},
+            {"what": "minibatch", "file": "k.json", "of": "loop.minibatch step", "digits": 0,
+             "goal": {"at_most": 40}},
             {"what": "cached", "file": "missing.json", "of": "starts.cached.compile_s", "goal": {"at_most": 3}}]
-    out = report.goals({"t.json": throughput, "r.json": run}, rows)
+    out = report.goals({"t.json": throughput, "r.json": run, "k.json": count}, rows)
     # updates: (1.0 - 0.8) us x 10/9 per sample; simulator 0.5 us: 0.5 / (0.5 + 0.222) = 0.69
     assert "| ppo2 / raw | t.json | 0.50 | >= 0.8 | no |" in out
     assert "| free rollout | t.json | 0.69 | >= 0.8 | no |" in out
     assert "| wall | r.json | 100 s | <= 60 s | no |" in out
+    assert "| minibatch | k.json | 79 | <= 40 | no |" in out  # a loop found inside another
     assert "| cached | missing.json | not measured | <= 3 |  |" in out
     assert "- *ppo2 / raw*: the updates" in out
 
