@@ -1,11 +1,13 @@
-"""docs/benchmarks.md from bench/results/*.json (written by bench/throughput.py, bench/gym_tasks.py,
-bench/scaling.py and bench/paper_run.py) and the words of bench/report.yaml.
+"""docs/benchmarks.md (one table per card, `cards.py`) and docs/benchmarks-details.md (each result's own table, what
+it shows, the goals and the mechanisms) from bench/results/*.json (written by bench/throughput.py,
+bench/gym_tasks.py, bench/scaling.py, bench/paper_run.py, bench/kernels.py and bench/learning_check.py) and the words
+of bench/report.yaml.
 
 Every figure is read from a result file or computed from one: env steps per second, their ratios against the raw
 simulator, our PPO2 and brax's PPO of the same run, and where a step's time goes (microseconds per env step of each
 variant, and the differences that isolate the updates, the rollout and each depth of PPN), and the goals table's
 figures, each computed from the result file its row names.
-Usage: python bench/report.py [--results bench/results] [--out docs/benchmarks.md]
+Usage: python bench/report.py [--results bench/results] [--out docs/benchmarks.md]   (the details beside it)
 """
 
 from __future__ import annotations
@@ -15,7 +17,9 @@ import glob
 import json
 import os
 
+import cards
 import yaml
+from cards import count, nested_loops, ratio
 
 from ppn_jax.analysis import pm, stats, welch_p
 
@@ -44,14 +48,6 @@ def variants(result: dict) -> list[tuple[str, str, float | None]]:
     return [row for row in rows if row[2] is not None]
 
 
-def _count(x) -> str:
-    return f"{x:,.0f}" if x else ""
-
-
-def _ratio(a, b) -> str:
-    return f"{a / b:.2f}" if a and b else ""
-
-
 def table(result: dict) -> list[str]:
     raw, ppo2, brax = result.get("raw_env_sps"), result.get("ppo2_sps"), result.get("brax_ppo_sps")
     compile_s = result.get("compile_s") or {}
@@ -59,7 +55,7 @@ def table(result: dict) -> list[str]:
            "| --- | ---: | ---: | ---: | ---: | ---: | ---: |"]
     for label, key, sps in variants(result):
         seconds = compile_s.get(key)
-        out.append(f"| {label} | {sps:,.0f} | {_ratio(sps, raw)} | {_ratio(sps, ppo2)} | {_ratio(sps, brax)} | "
+        out.append(f"| {label} | {sps:,.0f} | {ratio(sps, raw)} | {ratio(sps, ppo2)} | {ratio(sps, brax)} | "
                    f"{1e6 / sps:.3f} | {'' if seconds is None else f'{seconds:.0f}'} |")
     return out + [""]
 
@@ -120,8 +116,8 @@ def gym_speed(result: dict) -> tuple[str, list[str]]:
     out = ["| task | " + " | ".join(header) + " |", "| --- |" + " ---: |" * (2 * len(variants) + 1)]
     for name in names:  # a run cut short leaves cells empty
         port = sps.get(f"{name}:brax")
-        cells = [_count(sps.get(f"{name}:{v}")) for v in variants] + [_count(port)]
-        cells += [_ratio(sps.get(f"{name}:{v}"), port) for v in variants]
+        cells = [count(sps.get(f"{name}:{v}")) for v in variants] + [count(port)]
+        cells += [ratio(sps.get(f"{name}:{v}"), port) for v in variants]
         out.append(f"| {name} | " + " | ".join(cells) + " |")
     return title, out + [""]
 
@@ -172,8 +168,8 @@ def scaling(result: dict) -> tuple[str, list[str]]:
                 "| ---: |" + " ---: |" * (len(SCALING_LINES) + 2)]
         for x in xs:
             cells = [sps.get(key, {}).get(str(x)) for key, _ in SCALING_LINES]
-            out.append(f"| {x} | " + " | ".join(_count(c) for c in cells) + f" | {_ratio(cells[1], cells[0])} | "
-                       f"{_ratio(cells[2], cells[0])} |")
+            out.append(f"| {x} | " + " | ".join(count(c) for c in cells) + f" | {ratio(cells[1], cells[0])} | "
+                       f"{ratio(cells[2], cells[0])} |")
         out.append("")
     return title, [*out, f"![env steps per second against work](figures/{scaling_figure_name(result)})", ""]
 
@@ -218,7 +214,7 @@ def paper_run(result: dict) -> tuple[str, list[str]]:
         out.append(f"| {name} | {start['env_steps']:,} | {start['wall_s']:.1f} | {start['compile_s']:.1f} | "
                    + " | ".join(f"{split[p]:.1f}" if p in split else "" for p in parts)
                    + f" |{init_xla} {start['train_s']:.1f} | {start.get('eval_s') or 0:.1f} | "
-                   f"{_count(start['sps'])} |")
+                   f"{count(start['sps'])} |")
     return title, [*out, "", "Commands: " + "; ".join(f"`{s['command']}`" for s in result["starts"].values()), ""]
 
 
@@ -228,17 +224,12 @@ def _value(result: dict, path: str) -> float | None:
     if path.startswith("split."):
         return split_us(result).get(path.removeprefix("split."))
     if path.startswith("loop."):
-        return next((loop["kernels_per_pass"] for loop in _loops(result.get("loops", []))
+        return next((loop["kernels_per_pass"] for loop in nested_loops(result.get("loops", []))
                      if loop["role"] == path.removeprefix("loop.")), None)
     value = result
     for key in path.split("."):
         value = value.get(key) if isinstance(value, dict) else None
     return value
-
-
-def _loops(loops: list[dict]) -> list[dict]:
-    """A kernel count's loops, each followed by the loops inside it."""
-    return [nested for loop in loops for nested in (loop, *_loops(loop["loops"]))]
 
 
 def goals(results: dict[str, dict], rows: list[dict]) -> list[str]:
@@ -289,13 +280,13 @@ def kernels(result: dict) -> tuple[str, list[str]]:
             top = ", ".join(f"{name} {n}" for name, n in loop["top_ops"])
             trip = loop["trip_count"] if loop["trip_count"] is not None else "data-dependent"
             indent = "" if parent is None else "- "
-            out.append(f"| {indent}{loop['role']} | {trip} | {_count(loop['kernels_per_pass'])} | {top} |")
+            out.append(f"| {indent}{loop['role']} | {trip} | {count(loop['kernels_per_pass'])} | {top} |")
             if parent is None:  # one level of inner loops
                 rows(loop["loops"], loop["kernels_per_pass"])
 
     rows([loop for loop in result["loops"]  # the loops that hold at least 1% of the iteration's kernels
           if (loop["trip_count"] or 1) * loop["kernels_per_pass"] >= result["kernels_per_iteration"] / 100], None)
-    out.append(f"| whole iteration | 1 | {_count(result['kernels_per_iteration'])} | |")
+    out.append(f"| whole iteration | 1 | {count(result['kernels_per_iteration'])} | |")
     return title, out + [""]
 
 
@@ -324,9 +315,14 @@ SECTIONS = {"kernels": kernels, "learning_check": learning_check, "gym_speed": g
             "paper_run": paper_run}
 
 
+DETAILS_PAGE = "benchmarks-details.md"
+
+
 def render(results_dir: str, words: dict) -> str:
-    out = ["# Benchmarks", "", "Written by `python bench/report.py` from `bench/results/*.json`; its words come from "
-           "`bench/report.yaml`, its numbers from the results alone.", ""]
+    """The detailed page."""
+    out = ["# Benchmarks in detail", "", "Written by `python bench/report.py` from `bench/results/*.json`; its words "
+           "come from `bench/report.yaml`, its numbers from the results alone. The short page: "
+           "[benchmarks.md](benchmarks.md).", ""]
     out += [words.get("method", "").strip(), ""]
     loaded = load_results(results_dir)
     if words.get("goals"):
@@ -357,6 +353,8 @@ def main(argv: list[str] | None = None) -> int:
     with open(args.words) as f:
         words = yaml.safe_load(f) or {}
     with open(args.out, "w") as f:
+        f.write(cards.render(load_results(args.results), words.get("cards") or {}))
+    with open(os.path.join(os.path.dirname(args.out), DETAILS_PAGE), "w") as f:
         f.write(render(args.results, words))
     figures = os.path.join(os.path.dirname(args.out), "figures")
     for _, result in load_results(args.results):

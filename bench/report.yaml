@@ -1,4 +1,22 @@
-# The words of docs/benchmarks.md; `python bench/report.py` adds every number from bench/results/*.json.
+# The words of docs/benchmarks.md (`cards`) and docs/benchmarks-details.md (the rest); `python bench/report.py` adds
+# every number from bench/results/*.json.
+cards:
+  intro: |
+    Written by `python bench/report.py` from `bench/results/*.json`: one table per machine, each row a result
+    file's headline figures (env steps per second count every agent's steps). Each result's own table, what it
+    shows, the goals and what holds them, and what each speed mechanism measured:
+    [the detailed page](benchmarks-details.md). The commands:
+
+    ```bash
+    python bench/throughput.py --task ant --setting throughput     # raw MJX, PPO2, PPN by depth, brax's PPO
+    python bench/throughput.py --task ant --setting paper          # the same at 64 envs x 15 seeds
+    python bench/paper_run.py --task ant                           # the paper's study as one train.py command
+    python bench/kernels.py --task ant --algo ppn --depth 2 --seeds 15 --out bench/results
+    python bench/scaling.py --task ant                             # cost against envs and seeds
+    python bench/gym_tasks.py --measure speed                      # the gym/ tasks' raw speed
+    python bench/gym_tasks.py --measure agreement                  # the gym/ tasks against Gymnasium (CPU)
+    python bench/report.py                                         # both pages
+    ```
 method: |
   `bench/throughput.py` measures, in one process on one card, env steps per second (all agents' steps counted) of
   the raw MJX simulator (random actions in one `lax.scan`), our PPO2 (also with one epoch, with per-segment

@@ -263,10 +263,6 @@ class Config:
         return self.num_envs * self.unroll_length
 
     @property
-    def minibatch_size(self) -> int:
-        return self.batch_size // self.num_minibatches
-
-    @property
     def num_iterations(self) -> int:
         per_chunk = self.iterations_per_chunk * self.batch_size
         chunks = -(-self.total_steps // per_chunk)

@@ -317,8 +317,9 @@ experiments:
     title: "Fresh states once per segment: the learning check of reset_states: per_segment"
     question: |
       `reset_states: per_segment` restarts an env whose episode ended from a fresh state drawn when its segment
-      began, instead of one drawn at that step (`every_step`, the default); it is cheaper (docs/benchmarks.md,
-      lever 1) but not exact, as an env that ends twice in one segment restarts both episodes from one state.
+      began, instead of one drawn at that step (`every_step`, the default); it is cheaper
+      (docs/benchmarks-details.md, its mechanisms' table) but not exact, as an env that ends twice in one segment
+      restarts both episodes from one state.
       PPO2 and PPN d=2 with it, 5 seeds, 1M steps, on hopper and walker2d, whose episodes end most often, and on
       the two pendulums, whose episodes end often until the pole is balanced, tested
       against the baseline comparison's every_step runs of the same settings (15 seeds; 5 on

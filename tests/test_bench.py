@@ -68,11 +68,39 @@ def test_the_benchmarks_page_is_computed_from_the_committed_results():
     with open(os.path.join(ROOT, "bench", "results", "h100-ant-throughput.json")) as f:
         result = json.load(f)
     with open(os.path.join(ROOT, "bench", "report.yaml")) as f:
-        page = report.render(os.path.join(ROOT, "bench", "results"), yaml.safe_load(f))
+        words = yaml.safe_load(f)
+    details = report.render(os.path.join(ROOT, "bench", "results"), words)
     ratio = result["ppo2_sps"] / result["brax_ppo_sps"]
-    assert f"| ppo2 | {result['ppo2_sps']:,.0f} | " in page and f" | {ratio:.2f} | " in page
-    with open(os.path.join(ROOT, "docs", "benchmarks.md")) as f:
-        assert f.read() == page  # the committed page is what the script writes
+    assert f"| ppo2 | {result['ppo2_sps']:,.0f} | " in details and f" | {ratio:.2f} | " in details
+    short = report.cards.render(report.load_results(os.path.join(ROOT, "bench", "results")), words["cards"])
+    assert f"ppo2 {result['ppo2_sps']:,.0f}" in short and f"ppo2 / brax PPO {ratio:.2f}" in short
+    assert "\n## NVIDIA H100 80GB HBM3\n" in short and "\n## CPU\n" in short  # one table per machine
+    for name, page in (("benchmarks.md", short), ("benchmarks-details.md", details)):
+        with open(os.path.join(ROOT, "docs", name)) as f:
+            assert f.read() == page  # the committed pages are what the script writes
+
+
+def test_the_short_page_gives_each_result_its_headline_row_under_its_card():
+    sys.path.insert(0, os.path.join(ROOT, "bench"))
+    import cards
+
+    kernels = {"kind": "kernels", "card": "NVIDIA H200", "task": "ant", "algo": "ppn", "depth": 2, "seeds": 15,
+               "num_envs": 64, "kernels_per_iteration": 66834, "loops": [
+                   {"role": "rollout step", "kernels_per_pass": 1275, "loops": []},
+                   {"role": "epoch", "kernels_per_pass": 2563, "loops": [
+                       {"role": "minibatch step", "kernels_per_pass": 79, "loops": []}]}]}
+    paper = {"kind": "paper_run", "device_kind": "NVIDIA H200", "task": "ant", "algo": "ppn", "depth": 2, "seeds": 15,
+             "starts": {"fresh": {"env_steps": 1003520, "wall_s": 141.93, "compile_s": 46.64, "train_s": 78.88,
+                                  "eval_s": 1.66}}}
+    paper_setting = {"device_kind": "cpu", "task": "ant", "setting": "paper", "num_envs": 64, "unroll_length": 32,
+                     "seeds": 15, "ppo2_sps": 3000.0, "ppn_unrolled_sps": {"2": 1500.0}, "brax_ppo_sps": 100.0}
+    page = cards.render([("k.json", kernels), ("p.json", paper), ("t.json", paper_setting)], {"intro": "Hello."})
+    assert page.index("## NVIDIA H200") < page.index("## CPU")  # cards in order of first appearance
+    assert ("| kernels of ant, ppn d=2 (15 seeds x 64 envs) | rollout step 1,275; epoch 2,563; minibatch step 79; "
+            "iteration 66,834 | [k.json](../bench/results/k.json) |") in page
+    assert "fresh start (1,003,520 steps per seed) | wall 141.9 s: compile 46.6, training 78.9, evaluation 1.7" in page
+    assert "ppn d=2 / ppo2 0.50" in page
+    assert "/ brax PPO" not in page  # brax's one seed against our 15 is no ratio of equal work
 
 
 def test_the_scaling_section_and_figure_come_from_the_result(tmp_path):
