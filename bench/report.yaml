@@ -179,7 +179,7 @@ goals:
       digits: 4
       goal: {at_most: 0.002}
       why: |
-        the kernel count of its env step (the CPU hopper table): about 5,400 counted kernels a step, and on top of
+        the kernel count of its env step (the CPU hopper table): about 4,700 counted kernels a step, and on top of
         them the constraint solver's data-dependent loops, four physics steps of four RK4 stages each, each stage
         up to 4 solver iterations of about 220 kernels, every iteration waiting on its loop's condition before the
         next starts. XLA's command buffers over while loops, the lever that would keep those loops on the card,
@@ -218,7 +218,8 @@ goals:
 runs:
   kernels-NVIDIA_H200-ant-ppn-d2.json: |
     `python bench/kernels.py --task ant --algo ppn --depth 2 --seeds 15 --out bench/results` on one NVIDIA H200
-    (mujoco-mjx 3.17.0, brax 0.14.2). The rollout step's inner loop of 5 is the env step's five physics substeps
+    (mujoco-mjx 3.17.0, brax 0.14.2), with each step's fresh states made inside the rollout step (before their
+    one batched reset: the CPU tables). The rollout step's inner loop of 5 is the env step's five physics substeps
     (brax's `n_frames`), 1,040 of its 1,275 kernels: the 32 rollout steps are 40,800 of the iteration's 72,298
     kernels and the 10 epochs of the update 31,070, so the simulator, not the update, holds most of them. The
     minibatch step's 79 are the encoder, the transition twice and the heads as one matmul, forward and backward,
@@ -236,7 +237,13 @@ runs:
     (mujoco-mjx 4.2.0). XLA's CPU backend fuses otherwise than the GPU's (its `ynn_fusion`s are its matrix
     kernels), so these counts show where the kernels lie, not a GPU's totals. The minibatch step holds the
     encoder, the transition twice and the three heads as one matmul, forward and backward, and the optimiser on one
-    flat vector.
+    flat vector. The segment's fresh states are made in one batched reset before the rollout's loop, whose keys
+    come from the loop over steps before it (the key of each step split from the one before, as a step's own
+    split would).
+  kernels-cpu-ant-ppn-d2-step-resets.json: |
+    The same count, same machine and versions, with each step's fresh states made inside the rollout step: the
+    one batched reset takes the rollout step from 3,713 kernels to 2,824 and the iteration from 181,266 to
+    156,718, the reset's kernels counted once per segment instead of 32 times, less the keys' loop.
   kernels-cpu-ant-ppn-d2-separate-heads.json: |
     The same count, same machine and versions, with the three heads evaluated one by one (a matmul each, the
     reward's on [s, a]): their one matmul saves the difference in the minibatch step, ten epochs of 32 over.
@@ -248,6 +255,11 @@ runs:
     The heads as one matmul change results in float rounding. Whether that moves what PPN d=2 learns: 5 seeds per
     side on two tasks, trained by the code with the one matmul and by the code before it (`python
     bench/learning_check.py` pairs the run directories; Welch's p between the sides).
+  learning-check-resets.json: |
+    The batched reset changes results only in float rounding (tested against a reset per step). Whether that
+    moves what PPN d=2 learns: 5 seeds on two tasks with the one batched reset, against the same command's runs of
+    the code before it (those of the heads' check with one matmul). Every seed's final and evaluation return came
+    out the same.
   kernels-cpu-ant-ppo2.json: |
     The same for PPO2: its minibatch step evaluates the policy and value heads (one matmul) on one state per
     sample, without the transition.
@@ -330,6 +342,7 @@ levers: |
   | the policy, value and reward heads as one matmul (their kernels side by side, zeros where the action meets the policy and value columns) | always for PPN's network (a subclass that changes a head is evaluated head by head) | kernels of ant, PPN d=2 on a 2-core CPU, the same command: the CPU PPN tables, one matmul against heads one by one; on an H200 with the flat optimiser together (the H200 PPN tables). Not bitwise: the matmul sums in another order, so results differ in float rounding; a 5-seed check on two tasks: its learning-check table | always |
   | nothing compiled at a start but the run's programs (seeds become keys inside the programs, settings are numpy scalars) | always | the test suite checks that a sweep's start and resume compile only the init, the training chunk and the evaluations; a cached start of `python train.py --task ant --seeds 15 --total_steps 20480 --eval_episodes 0` on an H200 (jax 0.11.2): 37.4 s compile first, 5.3 s from the cache; on a 2-core CPU (jax 0.10.2), `python train.py --task ant --seeds 15 --total_steps 2048 --iterations_per_chunk 1 --eval_episodes 0` twice: 50.1 s, then 1.8 s | always |
   | one program for every run length (`total_steps` is a program argument) | always | 2-core CPU (jax 0.10.2), `python train.py --task inverted_pendulum --seeds 2 --num_envs 16 --num_minibatches 4 --iterations_per_chunk 2 --eval_episodes 0 --total_steps 4096`, then a resume to 8192 and a new run of 12288: compiled in 65.5, 56.9 and 50.5 s before, 71.0, 3.7 and 3.1 s after | always |
+  | every step's fresh states (`reset_states: every_step`) made in one batched reset before the rollout's loop, from the keys each step would split | always; unroll_length x num_envs states held in memory | kernels of ant, PPN d=2 on a 2-core CPU: the CPU PPN tables, one batched reset against a reset per step; not timed on a GPU yet. Not bitwise: XLA fuses a batched reset with its consumers otherwise, so results differ in float rounding (tested against a reset per step); a 5-seed check on two tasks: its learning-check table | always |
   | the final evaluation's program compiled while the chunks train | always | 2-core CPU, `python -m ppn_jax --task ant --seeds 15 --total_steps 20480 --iterations_per_chunk 1 --eval_episodes 10`, fresh caches, alternating: 140.8 and 138.3 s wall without, 131.4 and 126.4 s with, the same evaluation return; on the H100 paper run the fresh start's evaluation (1.8 s) took no longer than the cached start's (2.9 s); on an H200, `python bench/paper_run.py --task ant --in_turn --tag in-turn`: the fresh start 141.9 s with it, 157.7 s without (10.0% of that run), at the bar a mechanism kept for speed must reach | always |
 
   A start compiles the init program before the training program, not beside it on a thread: on the H100 paper

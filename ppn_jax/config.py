@@ -103,7 +103,8 @@ class Config:
                                  range="positive")
     reset_states: str = _field(
         "every_step", "static", "Where an env whose episode ended restarts: 'every_step' (a fresh random state made "
-        "at that step: exact, and costs one vectorised reset per step, dear where a reset simulates, as Playground's "
+        "for that step: exact; a segment's unroll_length x num_envs fresh states are made in one batched reset "
+        "before it and held in memory, one reset per env and step, dear where a reset simulates, as Playground's "
         "CheetahRun does) or 'per_segment' (one fresh state per env made when the segment starts; an env ending "
         "twice in one segment restarts from the same state).",
         choices=RESET_STATES

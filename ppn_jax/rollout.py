@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from typing import NamedTuple
+from typing import Any, NamedTuple
 
 import jax
 import jax.numpy as jnp
@@ -53,7 +53,8 @@ def collect(
     """Run the behaviour policy for unroll_length steps in every env; actions are clipped to [-1, 1] for the env.
 
     obs_stats: the frozen observation statistics, or None where observations are not normalised.
-    reset_states: 'every_step' makes fresh states for the envs that end at every step, 'per_segment' once here.
+    reset_states: 'every_step' gives the envs that end at step t fresh states drawn for step t, 'per_segment' one
+    set drawn here for the whole segment.
     """
     num_envs = carry.discounted_return.shape[0]
     segment_fresh = None
@@ -61,16 +62,38 @@ def collect(
         segment_key, key = jax.random.split(carry.key)
         carry = carry._replace(key=key)
         segment_fresh = envs.fresh_states(env, segment_key, num_envs)
+    next_key, keys = step_keys(carry.key, unroll_length)
+    # Every step's fresh states as one batched reset [T, E] before the loop instead of one reset per step inside
+    # it: the same states from the same keys, in a fraction of the kernels, for T x E states of memory.
+    step_fresh = None if segment_fresh is not None else jax.vmap(
+        lambda key: envs.fresh_states(env, key, num_envs))(keys.reset)
 
-    def one_step(carry: RolloutCarry, _):
-        key, act_key, reset_key = jax.random.split(carry.key, 3)
+    def one_step(carry: RolloutCarry, step: tuple[jax.Array, Any]):
+        act_key, fresh = step
         obs = carry.env_state.obs
         action, logp = policy_action(net, params, obs_stats, obs, log_std, act_key, obs_clip)
-        fresh = envs.fresh_states(env, reset_key, num_envs) if segment_fresh is None else segment_fresh
+        fresh = segment_fresh if fresh is None else fresh
         env_state, result = envs.step(env, carry.env_state, jnp.clip(action, -1.0, 1.0), fresh, episode_length)
         discounted = carry.discounted_return * gamma + result.reward
         ended = result.terminated | result.truncated
-        next_carry = RolloutCarry(env_state, jnp.where(ended, 0.0, discounted), key)
+        next_carry = RolloutCarry(env_state, jnp.where(ended, 0.0, discounted), carry.key)
         return next_carry, Trajectory(obs, action, logp, result, discounted)
 
-    return jax.lax.scan(one_step, carry, None, length=unroll_length)
+    carry, trajectory = jax.lax.scan(one_step, carry, (keys.act, step_fresh), length=unroll_length)
+    return carry._replace(key=next_key), trajectory
+
+
+class StepKeys(NamedTuple):
+    act: jax.Array  # [T] the policy's sampling key of each step
+    reset: jax.Array  # [T] the fresh states' key of each step
+
+
+def step_keys(key: jax.Array, unroll_length: int) -> tuple[jax.Array, StepKeys]:
+    """A segment's per-step keys, split from `key` one step after another; returns (the key after the segment,
+    the keys)."""
+
+    def split(key, _):
+        key, act_key, reset_key = jax.random.split(key, 3)
+        return key, StepKeys(act_key, reset_key)
+
+    return jax.lax.scan(split, key, None, length=unroll_length)

@@ -61,6 +61,43 @@ def test_per_segment_resets_restart_ended_envs_from_the_segments_fresh_states():
     assert int(jnp.sum(traj.step.truncated)) == 8 * 5
 
 
+def _step_by_step(env, net, params, obs_stats, log_std, carry, unroll_length, episode_length):
+    """The every_step segment as a loop whose each step splits its keys, samples, makes that step's fresh states
+    and steps: (actions, rewards, ended) [T, E, ...], the end state and key."""
+
+    def one_step(loop, _):
+        state, key = loop
+        key, act_key, reset_key = jax.random.split(key, 3)
+        action, _ = rollout.policy_action(net, params, obs_stats, state.obs, log_std, act_key, 10.0)
+        state, result = envs.step(env, state, jnp.clip(action, -1.0, 1.0),
+                                  envs.fresh_states(env, reset_key, state.steps.shape[0]), episode_length)
+        return (state, key), (action, result.reward, result.terminated | result.truncated)
+
+    (state, key), observed = jax.lax.scan(one_step, (carry.env_state, carry.key), None, length=unroll_length)
+    return observed, state, key
+
+
+@pytest.mark.parametrize("task", ["toy_balance", pytest.param("inverted_pendulum", marks=pytest.mark.full)])
+def test_every_step_resets_give_each_ended_env_the_fresh_state_of_its_step(task):
+    config = Config(task=task, num_envs=8, unroll_length=12, num_minibatches=2, episode_length=3)
+    trainer = make_train(config)
+    state = trainer.init(jax.random.PRNGKey(0))
+    log_std = jnp.zeros(trainer.env.action_size)
+    collect = jax.jit(lambda carry: rollout.collect(
+        trainer.env, trainer.network, state.params, state.obs_stats, log_std, carry, unroll_length=12,
+        episode_length=3, gamma=0.99, obs_clip=10.0, reset_states="every_step"))
+    end, traj = collect(state.rollout)
+    (actions, rewards, ended), reference_end, reference_key = jax.jit(lambda carry: _step_by_step(
+        trainer.env, trainer.network, state.params, state.obs_stats, log_std, carry, 12, 3))(state.rollout)
+    assert ended.sum() == 8 * 4  # every env restarted at steps 3, 6, 9 and 12
+    np.testing.assert_array_equal(traj.step.terminated | traj.step.truncated, ended)
+    np.testing.assert_array_equal(end.key, reference_key)  # the same keys, so the same fresh states and actions,
+    # up to float rounding: XLA fuses a batched reset with its consumers otherwise than a reset per step
+    np.testing.assert_allclose(traj.action, actions, rtol=1e-6, atol=1e-6)
+    np.testing.assert_allclose(traj.step.reward, rewards, rtol=1e-6, atol=1e-6)
+    np.testing.assert_allclose(end.env_state.obs, reference_end.obs, rtol=1e-6, atol=1e-6)
+
+
 @pytest.mark.parametrize("task", [pytest.param("swimmer", marks=pytest.mark.slow),
                                   pytest.param("inverted_pendulum", marks=pytest.mark.full)])
 def test_mjx_task_steps_with_a_stable_compiled_type(task):
