@@ -79,22 +79,25 @@ def _scaling(result: dict) -> list[tuple[str, str]]:
     return rows
 
 
-def _gym_speed(result: dict) -> list[tuple[str, str]]:
+def _by_task(figures: dict[str, str]) -> dict[str, str]:
+    """{"TASK:VARIANT": "VARIANT figure"} -> {TASK: "VARIANT figure; ..."}, in the result's order."""
     by_task: dict[str, list[str]] = {}
-    for key, sps in result["sps"].items():
-        name, variant = key.split(":")
-        by_task.setdefault(name, []).append(f"{'brax port' if variant == 'brax' else variant} {count(sps)}")
-    return [(f"gym/{name}: raw env steps/s ({result['num_envs']} envs)", "; ".join(figures))
-            for name, figures in by_task.items()]
+    for key, figure in figures.items():
+        by_task.setdefault(key.split(":")[0], []).append(figure)
+    return {name: "; ".join(shown) for name, shown in by_task.items()}
+
+
+def _gym_speed(result: dict) -> list[tuple[str, str]]:
+    figures = {key: f"{key.split(':')[1].replace('brax', 'brax port')} {count(sps)}"
+               for key, sps in result["sps"].items()}
+    return [(f"gym/{name}: raw env steps/s ({result['num_envs']} envs)", shown)
+            for name, shown in _by_task(figures).items()]
 
 
 def _gym_agreement(result: dict) -> list[tuple[str, str]]:
-    by_task: dict[str, list[str]] = {}
-    for key, row in result["agreement"].items():
-        name, variant = key.split(":")
-        by_task.setdefault(name, []).append(f"{variant} {row['obs_error']:.1e}")
-    return [(f"gym/{name} against Gymnasium: observation error, re-synced", "; ".join(figures))
-            for name, figures in by_task.items()]
+    figures = {key: f"{key.split(':')[1]} {row['obs_error']:.1e}" for key, row in result["agreement"].items()}
+    return [(f"gym/{name} against Gymnasium: observation error, re-synced", shown)
+            for name, shown in _by_task(figures).items()]
 
 
 def _gym_model_changes(result: dict) -> list[tuple[str, str]]:
@@ -120,7 +123,7 @@ HEADLINES = {None: _throughput, "paper_run": _paper_run, "kernels": _kernels, "s
              "learning_check": _learning_check}
 
 
-def render(loaded: list[tuple[str, dict]], words: dict) -> str:
+def render_cards(loaded: list[tuple[str, dict]], words: dict) -> str:
     """The short page: the words' introduction and commands, then per card (in order of first appearance) one table
     of every result file's headline figures."""
     out = ["# Benchmarks", "", words.get("intro", "").strip(), ""]

@@ -17,9 +17,8 @@ import glob
 import json
 import os
 
-import cards
 import yaml
-from cards import count, nested_loops, ratio
+from cards import count, nested_loops, ratio, render_cards
 
 from ppn_jax.analysis import pm, stats, welch_p
 
@@ -353,7 +352,7 @@ def main(argv: list[str] | None = None) -> int:
     with open(args.words) as f:
         words = yaml.safe_load(f) or {}
     with open(args.out, "w") as f:
-        f.write(cards.render(load_results(args.results), words.get("cards") or {}))
+        f.write(render_cards(load_results(args.results), words.get("cards") or {}))
     with open(os.path.join(os.path.dirname(args.out), DETAILS_PAGE), "w") as f:
         f.write(render(args.results, words))
     figures = os.path.join(os.path.dirname(args.out), "figures")

@@ -28,6 +28,18 @@ class RolloutCarry(NamedTuple):
     key: jax.Array
 
 
+class StepInputs(NamedTuple):
+    """What the rollout's loop reads at each step."""
+
+    act_key: jax.Array  # the policy's sampling key
+    fresh: Any  # the step's fresh states [E] (None: the segment's, per_segment)
+
+
+class StepKeys(NamedTuple):
+    act: jax.Array  # [T] the policy's sampling key of each step
+    reset: jax.Array  # [T] the fresh states' key of each step
+
+
 def policy_action(net: Network, params, obs_stats, obs, log_std, key, obs_clip):
     """Sample unclipped actions [E, A] for raw obs [E, O] (obs_stats None: not normalised); returns (action,
     log-prob [E])."""
@@ -68,24 +80,18 @@ def collect(
     step_fresh = None if segment_fresh is not None else jax.vmap(
         lambda key: envs.fresh_states(env, key, num_envs))(keys.reset)
 
-    def one_step(carry: RolloutCarry, step: tuple[jax.Array, Any]):
-        act_key, fresh = step
+    def one_step(carry: RolloutCarry, step: StepInputs):
         obs = carry.env_state.obs
-        action, logp = policy_action(net, params, obs_stats, obs, log_std, act_key, obs_clip)
-        fresh = segment_fresh if fresh is None else fresh
+        action, logp = policy_action(net, params, obs_stats, obs, log_std, step.act_key, obs_clip)
+        fresh = segment_fresh if step.fresh is None else step.fresh
         env_state, result = envs.step(env, carry.env_state, jnp.clip(action, -1.0, 1.0), fresh, episode_length)
         discounted = carry.discounted_return * gamma + result.reward
         ended = result.terminated | result.truncated
         next_carry = RolloutCarry(env_state, jnp.where(ended, 0.0, discounted), carry.key)
         return next_carry, Trajectory(obs, action, logp, result, discounted)
 
-    carry, trajectory = jax.lax.scan(one_step, carry, (keys.act, step_fresh), length=unroll_length)
+    carry, trajectory = jax.lax.scan(one_step, carry, StepInputs(keys.act, step_fresh), length=unroll_length)
     return carry._replace(key=next_key), trajectory
-
-
-class StepKeys(NamedTuple):
-    act: jax.Array  # [T] the policy's sampling key of each step
-    reset: jax.Array  # [T] the fresh states' key of each step
 
 
 def step_keys(key: jax.Array, unroll_length: int) -> tuple[jax.Array, StepKeys]:

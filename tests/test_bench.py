@@ -72,7 +72,7 @@ def test_the_benchmarks_page_is_computed_from_the_committed_results():
     details = report.render(os.path.join(ROOT, "bench", "results"), words)
     ratio = result["ppo2_sps"] / result["brax_ppo_sps"]
     assert f"| ppo2 | {result['ppo2_sps']:,.0f} | " in details and f" | {ratio:.2f} | " in details
-    short = report.cards.render(report.load_results(os.path.join(ROOT, "bench", "results")), words["cards"])
+    short = report.render_cards(report.load_results(os.path.join(ROOT, "bench", "results")), words["cards"])
     assert f"ppo2 {result['ppo2_sps']:,.0f}" in short and f"ppo2 / brax PPO {ratio:.2f}" in short
     assert "\n## NVIDIA H100 80GB HBM3\n" in short and "\n## CPU\n" in short  # one table per machine
     for name, page in (("benchmarks.md", short), ("benchmarks-details.md", details)):
@@ -94,7 +94,7 @@ def test_the_short_page_gives_each_result_its_headline_row_under_its_card():
                                   "eval_s": 1.66}}}
     paper_setting = {"device_kind": "cpu", "task": "ant", "setting": "paper", "num_envs": 64, "unroll_length": 32,
                      "seeds": 15, "ppo2_sps": 3000.0, "ppn_unrolled_sps": {"2": 1500.0}, "brax_ppo_sps": 100.0}
-    page = cards.render([("k.json", kernels), ("p.json", paper), ("t.json", paper_setting)], {"intro": "Hello."})
+    page = cards.render_cards([("k.json", kernels), ("p.json", paper), ("t.json", paper_setting)], {"intro": "Hello."})
     assert page.index("## NVIDIA H200") < page.index("## CPU")  # cards in order of first appearance
     assert ("| kernels of ant, ppn d=2 (15 seeds x 64 envs) | rollout step 1,275; epoch 2,563; minibatch step 79; "
             "iteration 66,834 | [k.json](../bench/results/k.json) |") in page
