@@ -20,6 +20,12 @@ def nested_loops(loops: list[dict]) -> list[dict]:
     return [nested for loop in loops for nested in (loop, *nested_loops(loop["loops"]))]
 
 
+def qualifiers(result: dict) -> str:
+    """"; LABEL; XLA_FLAGS=..." of a result kept beside the current code's (its label) or run under XLA flags."""
+    return ((f"; {result['label']}" if result.get("label") else "")
+            + (f"; XLA_FLAGS={result['xla_flags']}" if result.get("xla_flags") else ""))
+
+
 def card(result: dict) -> str:
     """The machine a result was measured on, as its table's heading names it."""
     if result.get("kind") == "learning_check":
@@ -49,9 +55,8 @@ START_NAMES = {"fresh": "fresh start", "cached": "cached start",
 
 
 def _paper_run(result: dict) -> list[tuple[str, str]]:
-    flags = f"; XLA_FLAGS={result['xla_flags']}" if result.get("xla_flags") else ""
     what = (f"{result['task']}, the paper's study as one command ({result['algo']} d={result['depth']}, "
-            f"{result['seeds']} seeds{flags})")
+            f"{result['seeds']} seeds{qualifiers(result)})")
     return [(f"{what}, {START_NAMES.get(name, name)} ({start['env_steps']:,} steps per seed)",
              f"wall {start['wall_s']:.1f} s: compile {start['compile_s']:.1f}, training {start['train_s']:.1f}, "
              f"evaluation {start.get('eval_s') or 0:.1f}")
@@ -90,7 +95,7 @@ def _by_task(figures: dict[str, str]) -> dict[str, str]:
 def _gym_speed(result: dict) -> list[tuple[str, str]]:
     figures = {key: f"{key.split(':')[1].replace('brax', 'brax port')} {count(sps)}"
                for key, sps in result["sps"].items()}
-    return [(f"gym/{name}: raw env steps/s ({result['num_envs']} envs)", shown)
+    return [(f"gym/{name}: raw env steps/s ({result['num_envs']} envs{qualifiers(result)})", shown)
             for name, shown in _by_task(figures).items()]
 
 

@@ -3,7 +3,7 @@
 --measure speed: env steps per second of every task, every variant and brax's port, in one process on one card:
   random actions in [-1, 1] for `--num_envs` envs, each env step the task's full frame skip, `--steps` steps in one
   `lax.scan`, timed after a warm-up call. All programs compile first, concurrently. Writes
-  <out>/<card>-gym-speed.json.
+  <out>/<card>-gym-speed[-<tag>].json, with XLA_FLAGS recorded.
 --measure agreement (needs gymnasium): for every task and variant, against Gymnasium's own CPU environment,
   * re-synced: the largest relative observation error and reward error over `--steps` steps, each step started
     from Gymnasium's state (as tests/test_gym_tasks.py checks), and how many steps disagree on termination;
@@ -40,7 +40,7 @@ import numpy as np
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 sys.path.insert(0, ROOT)
 
-from throughput import card_name, compile_variant, raw_simulator, steady_seconds  # noqa: E402
+from throughput import card_name, compile_variant, given_xla_flags, raw_simulator, steady_seconds  # noqa: E402
 
 from ppn_jax import gym_tasks, runlog, tasks  # noqa: E402
 
@@ -70,8 +70,8 @@ def measure_speed(names, variants, args, path: str) -> dict:
     with concurrent.futures.ThreadPoolExecutor(len(builds)) as pool:
         compiled = dict(zip(builds, pool.map(compile_variant, builds.values()), strict=True))
     result = {"kind": "gym_speed", "card": card_name(), "device_kind": jax.devices()[0].device_kind,
-              "jax_version": jax.__version__, "versions": runlog.package_versions(), "num_envs": args.num_envs,
-              "steps": args.steps,
+              "jax_version": jax.__version__, "versions": runlog.package_versions(), "xla_flags": given_xla_flags(),
+              "num_envs": args.num_envs, "steps": args.steps, "calls": args.calls,
               "compile_wall_s": time.time() - start, "sps": {}, "compile_s": {}}
     for key, (fn, arg, compile_s) in compiled.items():
         result["sps"][key] = args.num_envs * args.steps / steady_seconds(fn, arg, args.calls)
@@ -199,6 +199,7 @@ def main() -> int:
     parser.add_argument("--steps", type=int, default=50,
                         help="speed: env steps per timed call; agreement: re-synced steps")
     parser.add_argument("--calls", type=int, default=2, help="speed: timed calls per program")
+    parser.add_argument("--tag", default="", help="speed: a name for the result file (for example an XLA flag)")
     parser.add_argument("--free_steps", type=int, default=200, help="agreement: longest free-running comparison")
     parser.add_argument("--out", default=os.path.join(ROOT, "bench", "results"))
     args = parser.parse_args()
@@ -218,7 +219,7 @@ def main() -> int:
                   f"{row['without_contacts']}  max {row['max_error']:.1e}")
         return 0
     if args.measure == "speed":
-        path = os.path.join(args.out, f"{card_name()}-gym-speed.json")
+        path = os.path.join(args.out, f"{card_name()}-gym-speed{f'-{args.tag}' if args.tag else ''}.json")
         result = measure_speed(args.tasks, args.variants, args, path)
     else:
         result = {"kind": "gym_agreement", "device_kind": jax.devices()[0].device_kind,

@@ -18,7 +18,7 @@ import json
 import os
 
 import yaml
-from cards import count, nested_loops, ratio, render_cards
+from cards import count, nested_loops, qualifiers, ratio, render_cards
 
 from ppn_jax.analysis import pm, stats, welch_p
 
@@ -96,8 +96,7 @@ def heading(result: dict) -> str:
     seeds = result["seeds"]
     return (f"## {result['device_kind']}: {result['task']}, {result['setting']} setting ({result['num_envs']} envs x "
             f"{result['unroll_length']} steps, {seeds} seed{'s' if seeds > 1 else ''}, {result['num_minibatches']} "
-            f"minibatches, {result['epochs']} epochs; jax {result['jax_version']}"
-            + (f"; XLA_FLAGS={result['xla_flags']}" if result.get("xla_flags") else "") + ")")
+            f"minibatches, {result['epochs']} epochs; jax {result['jax_version']}{qualifiers(result)})")
 
 
 def _versions(result: dict) -> str:
@@ -110,7 +109,7 @@ def gym_speed(result: dict) -> tuple[str, list[str]]:
     names = list(dict.fromkeys(key.split(":")[0] for key in sps))
     variants = list(dict.fromkeys(key.split(":")[1] for key in sps if not key.endswith(":brax")))
     title = (f"## {result['device_kind']}: gym/ tasks' raw speed ({result['num_envs']} envs, {result['steps']} env "
-             f"steps per call; {_versions(result)})")
+             f"steps per call; {_versions(result)}{qualifiers(result)})")
     header = [*variants, "brax's port", *(f"{v} / port" for v in variants)]
     out = ["| task | " + " | ".join(header) + " |", "| --- |" + " ---: |" * (2 * len(variants) + 1)]
     for name in names:  # a run cut short leaves cells empty
@@ -199,8 +198,7 @@ def paper_run(result: dict) -> tuple[str, list[str]]:
     """(heading, table) of the paper's study run as one command: each start's wall time and where it went."""
     fresh = result["starts"]["fresh"]
     title = (f"## {result['device_kind']}: {result['task']}, the paper's study as one command ({result['algo']} "
-             f"d={result['depth']}, {result['seeds']} seeds; {_versions(fresh)}"
-             + (f"; XLA_FLAGS={result['xla_flags']}" if result.get("xla_flags") else "") + ")")
+             f"d={result['depth']}, {result['seeds']} seeds; {_versions(fresh)}{qualifiers(result)})")
     parts = ("task", "init", "trace", "xla")
     # Results from starts that compiled the init program on a thread beside the others keep that time apart.
     beside = any("init_xla_s" in start for start in result["starts"].values())

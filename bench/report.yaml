@@ -85,12 +85,18 @@ goals:
   intro: |
     ## Goals
 
-    The targets this page works toward, for ant, each figure computed from the result file its row names (the
-    H100 throughput run is the one that measured brax's PPO beside ours; "paper-run" files come from
+    The targets this page works toward, for ant, each figure computed from the result file its row names (brax's
+    PPO was measured beside ours in the H100 throughput run, by the code before the flat optimiser, the heads'
+    one matmul and the batched reset, and in the H200 with-brax run, by the code with them; "paper-run" files come from
     `bench/paper_run.py`). Below the table, what holds each goal measured and not met, by the measurement that
     shows it.
   rows:
-    - what: "throughput setting: PPO2 / brax PPO"
+    - what: "throughput setting: PPO2 / brax PPO (H200, with the flat optimiser, the heads as one matmul and the batched reset)"
+      file: h200-ant-throughput-with-brax.json
+      of: ppo2_sps
+      over: brax_ppo_sps
+      goal: {at_least: 2.0}
+    - what: "throughput setting: PPO2 / brax PPO (H100, before those three)"
       file: h100-ant-throughput.json
       of: ppo2_sps
       over: brax_ppo_sps
@@ -113,7 +119,19 @@ goals:
       file: h200-ant-throughput.json
       of: split.ceiling_without_rollout
       goal: {at_least: 0.8}
-    - what: "throughput setting: PPN d=2 / PPO2"
+    - what: "throughput setting: PPN d=2 / PPO2 (H200, with the flat optimiser, the heads as one matmul and the batched reset)"
+      file: h200-ant-throughput-with-brax.json
+      of: ppn_sps.2
+      over: ppo2_sps
+      goal: {at_least: 0.85}
+      why: |
+        PPN's updates, not their kernel count. The table's microseconds per env step put PPN d=2's update at
+        several times PPO2's (each minus the raw simulator's); spread over the iteration's 320 minibatch steps
+        that is a few tenths of a millisecond a step more than PPO2's, where the step's 79 kernels launch in about
+        0.2 ms (the paper run's rate, about 2.7 us a kernel). At 4096 envs a minibatch is 4096 windows, so the
+        depth rollout's matmuls on d + 1 states each, forward and backward, hold the time: fewer kernels cannot
+        lift the ratio, only less arithmetic per sample.
+    - what: "throughput setting: PPN d=2 / PPO2 (H100, before those three)"
       file: h100-ant-throughput.json
       of: ppn_unrolled_sps.2
       over: ppo2_sps
@@ -146,19 +164,20 @@ goals:
         XLA's command buffers, the lever aimed at that latency, left training within a few percent (the mechanisms' table).
         Meeting the goal needs fewer sequential steps (larger minibatches or fewer epochs, which change the
         algorithm) or a minibatch step several times faster; the start and the evaluation come on top.
-    - what: "paper setting, as above, on an H200 with the flat optimiser and the heads as one matmul"
-      file: h200-ant-paper-run-in-turn.json
+    - what: "paper setting, as above, on an H200 with the flat optimiser, the heads as one matmul and the batched reset"
+      file: h200-ant-paper-run.json
       of: starts.fresh.wall_s
       unit: " s"
       digits: 0
       goal: {at_most: 60}
       why: |
         the compile and the training each take most of the goal (the H200 paper-run table's fresh row). Training
-        runs 490 iterations of the H200 kernel count's 66,834 kernels, about 2.4 us a kernel, and the 32 rollout
-        steps hold 40,800 of each iteration's kernels, the update's 10 epochs 25,630. So even the next row's goal
-        met, 40 kernels per minibatch step, would leave 54,354 kernels an iteration, about 64 s of training at the
-        same rate: the goal needs a cheaper env step (MJX's ant, five physics substeps a step) as much as a
-        cheaper update.
+        runs 490 iterations of the H200 kernel count's 61,722 kernels, about 2.7 us a kernel, and the 32 rollout
+        steps hold 35,264 of each iteration's kernels, the update's 10 epochs 25,630. So even the next row's goal
+        met, 40 kernels per minibatch step, would leave 49,242 kernels an iteration, about 66 s of training at the
+        same rate: the goal needs a cheaper env step (MJX's ant, five physics substeps a step, 1,040 of the
+        rollout step's 1,102 kernels) as much as a cheaper update. The compile alone varies by machine: another
+        H200 compiled the program before the batched reset in 46.6 s (the in-turn table), this one in 63.2.
     - what: "kernels per PPN d=2 minibatch step (H200; an H100 compiles for the same compute capability)"
       file: kernels-NVIDIA_H200-ant-ppn-d2.json
       of: loop.minibatch step
@@ -171,8 +190,8 @@ goals:
         epoch's stacked outputs 11; the flat optimiser and the heads' one matmul took it from 96 to 79 (the
         per-array table). Reaching 40 needs the layers' backward passes fused across layers, which XLA does not do
         for dots.
-    - what: "one step of gym/Hopper-v4:newton4 (H200, 960 envs; a step's latency, which fewer envs do not shorten)"
-      file: h200-gym-speed.json
+    - what: "one step of gym/Hopper-v4:newton4 (H200, 15 envs)"
+      file: h200-gym-speed-15-envs.json
       of: num_envs
       over: sps.Hopper-v4:newton4
       unit: " s"
@@ -182,8 +201,11 @@ goals:
         the kernel count of its env step (the CPU hopper table): about 4,700 counted kernels a step, and on top of
         them the constraint solver's data-dependent loops, four physics steps of four RK4 stages each, each stage
         up to 4 solver iterations of about 220 kernels, every iteration waiting on its loop's condition before the
-        next starts. XLA's command buffers over while loops, the lever that would keep those loops on the card,
-        are not measured on this task yet.
+        next starts. At 960 envs a step takes about as long (the 960-env table), so the batch does not hold it:
+        the chain of small kernels does. XLA's command buffers over while loops and conditionals, the lever that
+        keeps those loops on the card, shortened the step by a few percent (the two 15-env tables, one machine),
+        so the loops' launches and their host round trips are not what holds it; fewer kernels per solver
+        iteration, or fewer iterations, are.
     - what: "the whole paper study, `python -m ppn_jax.sweep configs/sweeps/baseline.yaml`, on one H100"
       file: h100-baseline-sweep.json
       of: wall_s
@@ -218,18 +240,25 @@ goals:
 runs:
   kernels-NVIDIA_H200-ant-ppn-d2.json: |
     `python bench/kernels.py --task ant --algo ppn --depth 2 --seeds 15 --out bench/results` on one NVIDIA H200
-    (mujoco-mjx 3.17.0, brax 0.14.2), with each step's fresh states made inside the rollout step (before their
-    one batched reset: the CPU tables). The rollout step's inner loop of 5 is the env step's five physics substeps
-    (brax's `n_frames`), 1,040 of its 1,275 kernels: the 32 rollout steps are 40,800 of the iteration's 72,298
-    kernels and the 10 epochs of the update 31,070, so the simulator, not the update, holds most of them. The
-    minibatch step's 79 are the encoder, the transition twice and the heads as one matmul, forward and backward,
-    and the global-norm clip and Adam on one flat vector.
+    (mujoco-mjx 3.17.0, brax 0.14.2). The rollout step's inner loop of 5 is the env step's five physics substeps
+    (brax's `n_frames`), 1,040 of its 1,102 kernels: the 32 rollout steps are 35,264 of the iteration's 61,722
+    kernels and the 10 epochs of the update 25,630, so the simulator, not the update, holds most of them. The
+    segment's fresh states come from one batched reset before the rollout's loop (the loop of 4 before it, and
+    among the kernels outside the loops), their keys from the scan over steps before that. The minibatch step's
+    79 are the encoder, the transition twice and the heads as one matmul, forward and backward, and the
+    global-norm clip and Adam on one flat vector.
+  kernels-NVIDIA_H200-ant-ppn-d2-step-resets.json: |
+    The same count, same card and versions, with each step's fresh states made inside the rollout step: the one
+    batched reset takes the rollout step from 1,275 kernels to 1,102 and the iteration from 66,834 to 61,722.
+    Timed in the two H200 paper-run tables of one machine.
   kernels-NVIDIA_H200-ant-ppn-d2-per-array.json: |
     The same count, same card and versions, with the optimiser run on each parameter array and the heads one by
     one: the minibatch step's 96 against 79 is what the two levers save together, ten epochs of 32 over (the
     iteration's 72,298 against 66,834).
-  kernels-NVIDIA_H200-ant-ppo2.json: |
-    The same for PPO2 on the same card: the rollout is the same 40,800 kernels, the minibatch step 45.
+  kernels-NVIDIA_H200-ant-ppo2-step-resets.json: |
+    The same for PPO2 on the same card, with each step's fresh states made inside the rollout step: the rollout
+    is PPN's, the same 40,800 kernels, the minibatch step 45. The batched reset changes only the rollout, which
+    the two share.
   kernels-NVIDIA_H200-ant-ppo2-per-array.json: |
     PPO2's count before the same two levers, same card and versions: 48 kernels per minibatch step.
   kernels-cpu-ant-ppn-d2.json: |
@@ -283,6 +312,13 @@ runs:
     variant against its task's first row: `newton4` leaves most tasks where they were (its iteration cap binds only
     where several contacts meet), while `newton4_euler`, trading RK4 for Euler, moves every task whose model
     integrates by RK4 (all but HalfCheetah) and parts its trajectories within a few steps.
+  h200-gym-speed-15-envs.json: |
+    `python bench/gym_tasks.py --measure speed --tasks Hopper-v4 --variants newton4 --num_envs 15 --tag 15-envs`: one step of 15
+    envs, the size of one agent's batch in the Gymnasium baseline's layout, whose latency its training waits on.
+  h200-gym-speed-15-envs-cmdbuf.json: |
+    The same command with `--tag 15-envs-cmdbuf`, in the next process on the same machine, under
+    `XLA_FLAGS=--xla_gpu_enable_command_buffer=+WHILE,+CONDITIONAL`: the constraint solver's while loops run as
+    command buffers on the card.
   h200-gym-speed.json: |
     `python bench/gym_tasks.py --measure speed --steps 20 --calls 1 --variants faithful newton4`: each task with
     its model's own options ("faithful") and as its `:newton4` variant, which the Gymnasium baseline trains, beside
@@ -306,6 +342,14 @@ runs:
     `python bench/paper_run.py --task ant`: the paper's study (15 seeds x 1M steps, PPN d=2, the final evaluation
     of 10 episodes per seed) as one `train.py` command from an empty compilation cache, then a 20,480-step start
     of the same program from the cache it left.
+  h200-ant-paper-run.json: |
+    `python bench/paper_run.py --task ant` on an H200, with the flat optimiser, the heads as one matmul and the
+    batched reset, right before the step-resets pair on the same machine.
+  h200-ant-paper-run-step-resets.json: |
+    The same pair, same machine, right after, by the code with each step's fresh states made inside the rollout
+    step: the batched reset's fewer kernels (the two H200 PPN counts) shorten training by the difference of the
+    two fresh rows' train s, less than the kernels' share, since the reset's kernels are cheaper than the
+    iteration's average.
   h200-ant-paper-run-in-turn.json: |
     `python bench/paper_run.py --task ant --in_turn --tag in-turn` on an H200, with the flat optimiser and the
     heads as one matmul: the fresh and cached starts as above, then a third start, fresh from an empty cache of its
@@ -323,6 +367,11 @@ runs:
     wall time of one seed. The training share of the simulator's speed (the ratio columns) stays near one level
     at every size, PPO2's rising a little at the largest: the update grows with the batch as the rollout does,
     and PPN d=2 keeps a steady fraction of PPO2's speed.
+  h200-ant-throughput-with-brax.json: |
+    `python bench/throughput.py --task ant --setting throughput --depths 2 --scanned_depths --gathered_depths
+    --bfloat16_depths --without ppo2_1_epoch ppo2_index_gather ppo2_bfloat16 ppo2_segment_resets` on an H200, with
+    the flat optimiser, the heads as one matmul and the batched reset: the raw simulator, PPO2, PPN d=2 and
+    brax's PPO (set up as in the H100 run) in one process.
   h200-ant-throughput.json: |
     `python bench/throughput.py --task ant --setting throughput`; brax's PPO was not measured in this run.
 levers: |
@@ -336,13 +385,13 @@ levers: |
   | a fresh reset state once per segment instead of at every step | `reset_states: per_segment` | H100 throughput table, the per-segment row against PPO2; not exact: its 1M-step check (`configs/sweeps/reset_states.yaml`, 5 seeds) finds PPN d=2 level on hopper, walker2d and the pendulums, and PPO2 behind on hopper and walker2d | off |
   | the loss's depth rollout as straight-line code | `unroll_depth` | H100 throughput table, the unrolled rows against the loop rows; compile time did not grow with depth | on |
   | minibatches gathered by index instead of a permuted copy of the batch per epoch | `minibatch_gather: index` | the "gathered by index" rows: the same values reach the loss (tested); it matters only where the batch nearly fills the card's memory | off |
-  | XLA's command buffers over the loops | `XLA_FLAGS=--xla_gpu_enable_command_buffer=+WHILE,+CONDITIONAL` | the two H100 paper-run tables, one process pair: training within a few percent of the plain run's, so each minibatch step waits on the one before, not on kernel launches | off |
+  | XLA's command buffers over the loops | `XLA_FLAGS=--xla_gpu_enable_command_buffer=+WHILE,+CONDITIONAL` | the two H100 paper-run tables, one process pair: training within a few percent of the plain run's, so each minibatch step waits on the one before, not on kernel launches; gym/Hopper-v4:newton4's step at 15 envs, the two 15-env tables on an H200: a few percent shorter, so the solver's loops are held by their kernels, not their host round trips | off |
   | bfloat16 layers (parameters, gradients and losses stay float32) | `network_dtype: bfloat16` | the "bfloat16 layers" rows; each layer rounds to about 0.4% (outputs within a few percent of float32's, a toy run still learns: tested) | off |
   | the optimiser on one flat vector of every parameter (`optax.flatten`), the grad-norm metric read off the same vector | always | kernels of ant, PPN d=2 on a 2-core CPU, `python bench/kernels.py --task ant --algo ppn --depth 2 --seeds 15`: the two CPU PPN tables, flat against per parameter array; on an H200 with the heads' one matmul together (the H200 PPN tables). Not timed apart on a card. Not bitwise: the norm sums in another order, so results differ in float rounding (the exactness tests pass unchanged) | always |
   | the policy, value and reward heads as one matmul (their kernels side by side, zeros where the action meets the policy and value columns) | always for PPN's network (a subclass that changes a head is evaluated head by head) | kernels of ant, PPN d=2 on a 2-core CPU, the same command: the CPU PPN tables, one matmul against heads one by one; on an H200 with the flat optimiser together (the H200 PPN tables). Not bitwise: the matmul sums in another order, so results differ in float rounding; a 5-seed check on two tasks: its learning-check table | always |
   | nothing compiled at a start but the run's programs (seeds become keys inside the programs, settings are numpy scalars) | always | the test suite checks that a sweep's start and resume compile only the init, the training chunk and the evaluations; a cached start of `python train.py --task ant --seeds 15 --total_steps 20480 --eval_episodes 0` on an H200 (jax 0.11.2): 37.4 s compile first, 5.3 s from the cache; on a 2-core CPU (jax 0.10.2), `python train.py --task ant --seeds 15 --total_steps 2048 --iterations_per_chunk 1 --eval_episodes 0` twice: 50.1 s, then 1.8 s | always |
   | one program for every run length (`total_steps` is a program argument) | always | 2-core CPU (jax 0.10.2), `python train.py --task inverted_pendulum --seeds 2 --num_envs 16 --num_minibatches 4 --iterations_per_chunk 2 --eval_episodes 0 --total_steps 4096`, then a resume to 8192 and a new run of 12288: compiled in 65.5, 56.9 and 50.5 s before, 71.0, 3.7 and 3.1 s after | always |
-  | every step's fresh states (`reset_states: every_step`) made in one batched reset before the rollout's loop, from the keys each step would split | always; unroll_length x num_envs states held in memory | kernels of ant, PPN d=2 on a 2-core CPU: the CPU PPN tables, one batched reset against a reset per step; not timed on a GPU yet. Not bitwise: XLA fuses a batched reset with its consumers otherwise, so results differ in float rounding (tested against a reset per step); a 5-seed check on two tasks: its learning-check table | always |
+  | every step's fresh states (`reset_states: every_step`) made in one batched reset before the rollout's loop, from the keys each step would split | always; unroll_length x num_envs states held in memory | kernels of ant, PPN d=2 on a 2-core CPU and on an H200: the CPU and the H200 PPN tables, one batched reset against a reset per step; timed on an H200, `python bench/paper_run.py --task ant` by the code with and without it on one machine: the two H200 paper-run tables (a few percent of training). Not bitwise: XLA fuses a batched reset with its consumers otherwise, so results differ in float rounding (tested against a reset per step); a 5-seed check on two tasks: its learning-check table | always |
   | the final evaluation's program compiled while the chunks train | always | 2-core CPU, `python -m ppn_jax --task ant --seeds 15 --total_steps 20480 --iterations_per_chunk 1 --eval_episodes 10`, fresh caches, alternating: 140.8 and 138.3 s wall without, 131.4 and 126.4 s with, the same evaluation return; on the H100 paper run the fresh start's evaluation (1.8 s) took no longer than the cached start's (2.9 s); on an H200, `python bench/paper_run.py --task ant --in_turn --tag in-turn`: the fresh start 141.9 s with it, 157.7 s without (10.0% of that run), at the bar a mechanism kept for speed must reach | always |
 
   A start compiles the init program before the training program, not beside it on a thread: on the H100 paper

@@ -38,14 +38,14 @@ def test_gym_speed_benchmark_runs_and_writes_its_json(tmp_path):
     pytest.importorskip("gymnasium")
     result = subprocess.run(
         [sys.executable, os.path.join(ROOT, "bench/gym_tasks.py"), "--measure", "speed", "--tasks",
-         "InvertedPendulum-v4", "--variants", "newton4", "--num_envs", "4", "--steps", "2", "--calls", "1", "--out",
-         str(tmp_path)],
+         "InvertedPendulum-v4", "--variants", "newton4", "--num_envs", "4", "--steps", "2", "--calls", "1", "--tag",
+         "small", "--out", str(tmp_path)],
         capture_output=True, text=True, timeout=600, cwd=ROOT,
     )
     assert result.returncode == 0, result.stderr[-3000:]
-    (path,) = tmp_path.glob("*-gym-speed.json")
+    (path,) = tmp_path.glob("*-gym-speed-small.json")
     report = json.loads(path.read_text())
-    assert report["kind"] == "gym_speed" and report["num_envs"] == 4
+    assert report["kind"] == "gym_speed" and report["num_envs"] == 4 and "xla_flags" in report
     assert set(report["sps"]) == {"InvertedPendulum-v4:newton4", "InvertedPendulum-v4:brax"}
     assert "InvertedPendulum-v4" in result.stdout
 
