@@ -123,9 +123,16 @@ def _learning_check(result: dict) -> list[tuple[str, str]]:
     return rows
 
 
+def _study_run(result: dict) -> list[tuple[str, str]]:
+    timed = len(result["tasks"]) - len(result["tasks_left"])
+    shown = f"{result['wall_s']:.1f} s" if result["wall_s"] is not None else "not yet summed"
+    return [(f"the {result['sweep']} sweep, wall time ({timed} of {len(result['tasks'])} tasks timed)",
+             f"{shown}; " + "; ".join(f"{' '.join(p['tasks'])} {p['wall_s']:.1f} s" for p in result["parts"]))]
+
+
 HEADLINES = {None: _throughput, "paper_run": _paper_run, "kernels": _kernels, "scaling": _scaling,
-             "gym_speed": _gym_speed, "gym_agreement": _gym_agreement, "gym_model_changes": _gym_model_changes,
-             "learning_check": _learning_check}
+             "study_run": _study_run, "gym_speed": _gym_speed, "gym_agreement": _gym_agreement,
+             "gym_model_changes": _gym_model_changes, "learning_check": _learning_check}
 
 
 def render_cards(loaded: list[tuple[str, dict]], words: dict) -> str:

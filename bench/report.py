@@ -307,7 +307,23 @@ def learning_check(result: dict) -> tuple[str, list[str]]:
     return title, out + [""]
 
 
-SECTIONS = {"kernels": kernels, "learning_check": learning_check, "gym_speed": gym_speed,
+def study_run(result: dict) -> tuple[str, list[str]]:
+    """(heading, table) of a sweep timed in parts: each part's wall time and, per task, its programs' compile and
+    training seconds."""
+    title = f"## {result['device_kind']}: the {result['sweep']} sweep, timed ({_versions(result)})"
+    out = ["| part | wall s | task | programs | compile s | train s |", "| --- | ---: | --- | ---: | ---: | ---: |"]
+    for part in result["parts"]:
+        for k, (task, row) in enumerate(part["by_task"].items()):
+            first = (" ".join(part["tasks"]), f"{part['wall_s']:.1f}") if k == 0 else ("", "")
+            out.append(f"| {first[0]} | {first[1]} | {task} | {row['programs']} | {row['compile_s']:.1f} | "
+                       f"{row['train_s']:.1f} |")
+    whole = (f"{result['wall_s']:.1f} s, the sum of the parts" if result["wall_s"] is not None else
+             "not yet measured: " + ", ".join(result["tasks_left"]) + " not timed")
+    return title, [*out, "", f"The whole sweep: {whole}. Commands: "
+                   + "; ".join(f"`{part['command']}`" for part in result["parts"]), ""]
+
+
+SECTIONS = {"kernels": kernels, "study_run": study_run, "learning_check": learning_check, "gym_speed": gym_speed,
             "gym_agreement": gym_agreement, "gym_model_changes": gym_model_changes, "scaling": scaling,
             "paper_run": paper_run}
 

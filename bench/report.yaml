@@ -15,6 +15,7 @@ cards:
     python bench/scaling.py --task ant                             # cost against envs and seeds
     python bench/gym_tasks.py --measure speed                      # the gym/ tasks' raw speed
     python bench/gym_tasks.py --measure agreement                  # the gym/ tasks against Gymnasium (CPU)
+    python bench/study_run.py configs/sweeps/baseline.yaml         # the whole paper study (--tasks: a part)
     python bench/report.py                                         # both pages
     ```
 method: |
@@ -212,6 +213,10 @@ goals:
       unit: " s"
       digits: 0
       goal: {at_most: 1200}
+      why: |
+        not measured yet. `python bench/study_run.py configs/sweeps/baseline.yaml` times it, whole or in parts
+        (`--tasks`) whose walls it sums once every task is timed: eight programs (a task's PPO2, PPN d=1 and
+        d=2 train as one, 45 agents), each compiled and trained in turn.
     - what: "compile of one training program, first start"
       file: h100-ant-paper-run.json
       of: starts.fresh.compile_s

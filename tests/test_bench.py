@@ -304,3 +304,38 @@ def test_a_learning_check_pairs_two_runs_and_its_table_computes_welch_p(tmp_path
     (tmp_path / "before" / "summary.json").write_text(json.dumps({"task": "walker2d", "seeds": 3, "env_steps": 6144}))
     with pytest.raises(SystemExit, match="differ in task"):
         learning_check.main([*args, str(tmp_path / "after"), str(tmp_path / "before")])
+
+
+def test_study_run_times_a_sweep_and_its_parts_sum_once_every_task_is_timed(tmp_path):
+    result = subprocess.run(
+        [sys.executable, os.path.join(ROOT, "bench/study_run.py"), "configs/sweeps/smoke.yaml", "--tasks",
+         "toy_balance", "--out", str(tmp_path)],
+        capture_output=True, text=True, timeout=600, cwd=ROOT,
+    )
+    assert result.returncode == 0, result.stderr[-3000:]
+    report = json.loads((tmp_path / "cpu-smoke-sweep.json").read_text())
+    (part,) = report["parts"]
+    assert report["kind"] == "study_run" and report["tasks"] == ["toy_balance"] and report["tasks_left"] == []
+    assert report["wall_s"] == part["wall_s"]
+    assert part["command"] == ("python -m ppn_jax.sweep configs/sweeps/smoke.yaml --only toy_balance_ppo2 "
+                               "toy_balance_ppn_d1 toy_balance_ppn_d2")
+    row = part["by_task"]["toy_balance"]  # the three runs share one program, counted once
+    assert row["programs"] == 1 and part["wall_s"] > row["compile_s"] + row["train_s"] > 0
+
+    sys.path.insert(0, os.path.join(ROOT, "bench"))
+    from cards import render_cards
+    from report import study_run
+    from study_run import merge
+
+    assert "toy_balance" in "\n".join(study_run(report)[1])
+    assert "the smoke sweep, wall time (1 of 1 tasks timed)" in render_cards([("cpu-smoke-sweep.json", report)], {})
+
+    header = {k: report[k] for k in ("kind", "card", "device_kind", "jax_version", "versions", "sweep")}
+    first = merge(None, {"tasks": ["a"], "wall_s": 10.0}, ["a", "b"], header)
+    assert first["wall_s"] is None and first["tasks_left"] == ["b"]
+    both = merge(first, {"tasks": ["b"], "wall_s": 5.0}, ["a", "b"], header)
+    assert both["wall_s"] == 15.0 and both["tasks_left"] == []
+    again = merge(both, {"tasks": ["a"], "wall_s": 7.0}, ["a", "b"], header)  # a task timed again: its part replaced
+    assert again["wall_s"] == 12.0 and len(again["parts"]) == 2
+    elsewhere = merge(both, {"tasks": ["a"], "wall_s": 7.0}, ["a", "b"], {**header, "device_kind": "other"})
+    assert elsewhere["wall_s"] is None and len(elsewhere["parts"]) == 1  # another card's parts are not summed
