@@ -216,7 +216,10 @@ goals:
       why: |
         not measured yet. `python bench/study_run.py configs/sweeps/baseline.yaml` times it, whole or in parts
         (`--tasks`) whose walls it sums once every task is timed: eight programs (a task's PPO2, PPN d=1 and
-        d=2 train as one, 45 agents), each compiled and trained in turn.
+        d=2 train as one, 45 agents), each compiled and trained in turn. What will hold it: each program's 490
+        iterations of 32 env steps follow one another, and brax's hopper, the study's own task, steps 15 envs and
+        960 alike in about as long as Gymnasium's (the brax-port columns of the H200 gym speed tables), so its
+        rollout alone waits that latency 15,680 times, whatever the number of agents.
     - what: "compile of one training program, first start"
       file: h100-ant-paper-run.json
       of: starts.fresh.compile_s
