@@ -189,8 +189,9 @@ goals:
         transition twice and the heads, each layer's forward, input gradient and weight gradient), its reductions
         (the loss's means, the bias gradients, the global norm) 12 and its writes of the step's metrics into the
         epoch's stacked outputs 11; the flat optimiser and the heads' one matmul took it from 96 to 79 (the
-        per-array table). Reaching 40 needs the layers' backward passes fused across layers, which XLA does not do
-        for dots.
+        per-array table). The metrics are now summed in the loop's carry instead (the mechanisms' table), which on a
+        GPU should leave their writes out, about 68 kernels: not counted on a card yet. Reaching 40 needs the
+        layers' backward passes fused across layers, which XLA does not do for dots.
     - what: "one step of gym/Hopper-v4:newton4 (H200, 15 envs)"
       file: h200-gym-speed-15-envs.json
       of: num_envs
@@ -400,6 +401,7 @@ levers: |
   | nothing compiled at a start but the run's programs (seeds become keys inside the programs, settings are numpy scalars) | always | the test suite checks that a sweep's start and resume compile only the init, the training chunk and the evaluations; a cached start of `python train.py --task ant --seeds 15 --total_steps 20480 --eval_episodes 0` on an H200 (jax 0.11.2): 37.4 s compile first, 5.3 s from the cache; on a 2-core CPU (jax 0.10.2), `python train.py --task ant --seeds 15 --total_steps 2048 --iterations_per_chunk 1 --eval_episodes 0` twice: 50.1 s, then 1.8 s | always |
   | one program for every run length (`total_steps` is a program argument) | always | 2-core CPU (jax 0.10.2), `python train.py --task inverted_pendulum --seeds 2 --num_envs 16 --num_minibatches 4 --iterations_per_chunk 2 --eval_episodes 0 --total_steps 4096`, then a resume to 8192 and a new run of 12288: compiled in 65.5, 56.9 and 50.5 s before, 71.0, 3.7 and 3.1 s after | always |
   | every step's fresh states (`reset_states: every_step`) made in one batched reset before the rollout's loop, from the keys each step would split | always; unroll_length x num_envs states held in memory | kernels of ant, PPN d=2 on a 2-core CPU and on an H200: the CPU and the H200 PPN tables, one batched reset against a reset per step; timed on an H200, `python bench/paper_run.py --task ant` by the code with and without it on one machine: the two H200 paper-run tables (a few percent of training). Not bitwise: XLA fuses a batched reset with its consumers otherwise, so results differ in float rounding (tested against a reset per step); a 5-seed check on two tasks: its learning-check table | always |
+  | the update's metrics summed in the minibatch and epoch loops' carries (`trainer.summed_scan`) instead of stacked per step and averaged after | always | bitwise the same parameters and metrics on a 2-core CPU (two tasks, PPN d=2, 6 iterations); the CPU kernel count is unchanged (`python bench/kernels.py --task toy_balance --num_envs 8 --seeds 2 --num_minibatches 4`: 180 per minibatch step either way), since the CPU runs each add as it ran each write; on a GPU an add joins the reduction that makes its metric, so the 11 writes per minibatch step should go: not counted on a card yet | always |
   | the final evaluation's program compiled while the chunks train | always | 2-core CPU, `python -m ppn_jax --task ant --seeds 15 --total_steps 20480 --iterations_per_chunk 1 --eval_episodes 10`, fresh caches, alternating: 140.8 and 138.3 s wall without, 131.4 and 126.4 s with, the same evaluation return; on the H100 paper run the fresh start's evaluation (1.8 s) took no longer than the cached start's (2.9 s); on an H200, `python bench/paper_run.py --task ant --in_turn --tag in-turn`: the fresh start 141.9 s with it, 157.7 s without (10.0% of that run), at the bar a mechanism kept for speed must reach | always |
 
   A start compiles the init program before the training program, not beside it on a thread: on the H100 paper

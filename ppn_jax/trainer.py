@@ -104,6 +104,33 @@ def check_network(network: Network, shape) -> None:
                           "transition and a reward head (network_from_module(model, has_model=True)).")
 
 
+class Optimised(NamedTuple):
+    """What the update's minibatch steps carry: one agent's parameters and optimiser state."""
+
+    params: Any
+    opt_state: Any
+
+
+class Summed(NamedTuple):
+    """`summed_scan`'s carry: the step's own carry and the running sums of its outputs."""
+
+    carry: Any
+    sums: Any
+
+
+def summed_scan(step: Callable, carry, xs, zeros):
+    """`jax.lax.scan(step, carry, xs)` that sums the step's outputs over the steps, from `zeros` (a tree of their
+    shapes), instead of stacking them: (final carry, sums). The update's metrics need only their means, and a
+    stacked output costs a write kernel per output per step."""
+
+    def body(summed: Summed, x) -> tuple[Summed, None]:
+        carry, out = step(summed.carry, x)
+        return Summed(carry, jax.tree.map(jnp.add, summed.sums, out)), None
+
+    summed, _ = jax.lax.scan(body, Summed(carry, zeros), xs)
+    return summed.carry, summed.sums
+
+
 def make_optimizer(max_grad_norm, learning_rate) -> optax.GradientTransformation:
     """Baselines' optimiser as an optax chain: global-norm clip, Adam (epsilon 1e-5), learning rate. Both numbers may
     be traced (each agent's own, the rate annealed per iteration); the state's structure does not depend on them.
@@ -246,7 +273,7 @@ def make_train(config: Config, shared_with: tuple[Config, ...] = (), env: Any = 
             loss_params = loss_params._replace(huber=True)
         grad_fn = jax.grad(losses.ppn_loss, has_aux=True)
 
-        def minibatch_step(carry, minibatch):
+        def minibatch_step(carry: Optimised, minibatch) -> tuple[Optimised, tuple[losses.LossMetrics, jax.Array]]:
             if config.minibatch_gather == "index":  # `minibatch` is this step's [N / M] sample indices
                 minibatch = jax.tree.map(lambda x: x[minibatch], batch)
             if config.normalize_advantages and minibatch_advantages:
@@ -255,25 +282,28 @@ def make_train(config: Config, shared_with: tuple[Config, ...] = (), env: Any = 
                 standardized = standardize(advantages, advantages[:, 0])
                 minibatch = minibatch._replace(advantages=jnp.where(hp.minibatch_advantages, standardized, advantages)
                                                if batch_advantages else standardized)
-            params, opt_state = carry
-            grads, metrics = grad_fn(params, minibatch, scheduled_log_std, net, settings, loss_params)
-            updates, opt_state = agent_optimizer.update(grads, opt_state)
+            grads, metrics = grad_fn(carry.params, minibatch, scheduled_log_std, net, settings, loss_params)
+            updates, opt_state = agent_optimizer.update(grads, carry.opt_state)
             # The norm of the flat vector that the clip reads: one reduction, which XLA shares with the clip's.
             grad_norm = optax.global_norm(ravel_pytree(grads)[0])
-            return (optax.apply_updates(params, updates), opt_state), (metrics, grad_norm)
+            return Optimised(optax.apply_updates(carry.params, updates), opt_state), (metrics, grad_norm)
 
-        def epoch(carry, epoch_key):
+        start = Optimised(state.params, state.opt_state)
+        zeros = (losses.LossMetrics.zeros(batch.advantages.shape[1]), jnp.zeros(()))  # minibatch_step's outputs
+
+        def epoch(carry: Optimised, epoch_key):
             order = jax.random.permutation(epoch_key, T * E)
             if config.minibatch_gather == "index":
-                return jax.lax.scan(minibatch_step, carry, order.reshape((M, -1)))
+                return summed_scan(minibatch_step, carry, order.reshape((M, -1)), zeros)
             minibatches = jax.tree.map(lambda x: x[order].reshape((M, -1) + x.shape[1:]), batch)
-            return jax.lax.scan(minibatch_step, carry, minibatches)
+            return summed_scan(minibatch_step, carry, minibatches, zeros)
 
-        (params, opt_state), (metrics, grad_norms) = jax.lax.scan(
-            epoch, (state.params, state.opt_state), jax.random.split(key, config.num_epochs)
+        done, (metric_sums, grad_norm_sum) = summed_scan(
+            epoch, start, jax.random.split(key, config.num_epochs), zeros
         )
-        mean = jax.tree.map(lambda x: jnp.mean(x, axis=(0, 1)), metrics)
-        return params, opt_state, mean, jnp.mean(grad_norms)
+        steps = config.num_epochs * M
+        mean = jax.tree.map(lambda x: x / steps, metric_sums)
+        return done.params, done.opt_state, mean, grad_norm_sum / steps
 
     def iteration(state: TrainState) -> tuple[TrainState, IterationMetrics]:
         hp = state.hparams
