@@ -89,12 +89,6 @@ class LossMetrics(NamedTuple):
     entropy: jax.Array
     approx_kl: jax.Array  # E[(r - 1) - log r] at depth 0
 
-    @classmethod
-    def zeros(cls, num_states: int) -> LossMetrics:
-        """All metrics zero, per-depth ones [num_states]: the start of a sum over minibatches."""
-        scalar, per_depth = jnp.zeros(()), jnp.zeros((num_states,))
-        return cls(*(scalar if name in ("total", "entropy", "approx_kl") else per_depth for name in cls._fields))
-
 
 def regression_loss(error: jax.Array, kind: str, huber: jax.Array | bool = True) -> jax.Array:
     """h(error): Huber with delta 1 (0.5 e^2 for |e| <= 1, |e| - 0.5 beyond) or 0.5 e^2; kind 'either': Huber where

@@ -111,26 +111,6 @@ class Optimised(NamedTuple):
     opt_state: Any
 
 
-class Summed(NamedTuple):
-    """`summed_scan`'s carry: the step's own carry and the running sums of its outputs."""
-
-    carry: Any
-    sums: Any
-
-
-def summed_scan(step: Callable, carry, xs, zeros):
-    """`jax.lax.scan(step, carry, xs)` that sums the step's outputs over the steps, from `zeros` (a tree of their
-    shapes), instead of stacking them: (final carry, sums). The update's metrics need only their means, and a
-    stacked output costs a write kernel per output per step."""
-
-    def body(summed: Summed, x) -> tuple[Summed, None]:
-        carry, out = step(summed.carry, x)
-        return Summed(carry, jax.tree.map(jnp.add, summed.sums, out)), None
-
-    summed, _ = jax.lax.scan(body, Summed(carry, zeros), xs)
-    return summed.carry, summed.sums
-
-
 def make_optimizer(max_grad_norm, learning_rate) -> optax.GradientTransformation:
     """Baselines' optimiser as an optax chain: global-norm clip, Adam (epsilon 1e-5), learning rate. Both numbers may
     be traced (each agent's own, the rate annealed per iteration); the state's structure does not depend on them.
@@ -288,22 +268,18 @@ def make_train(config: Config, shared_with: tuple[Config, ...] = (), env: Any = 
             grad_norm = optax.global_norm(ravel_pytree(grads)[0])
             return Optimised(optax.apply_updates(carry.params, updates), opt_state), (metrics, grad_norm)
 
-        start = Optimised(state.params, state.opt_state)
-        zeros = (losses.LossMetrics.zeros(batch.advantages.shape[1]), jnp.zeros(()))  # minibatch_step's outputs
-
         def epoch(carry: Optimised, epoch_key):
             order = jax.random.permutation(epoch_key, T * E)
             if config.minibatch_gather == "index":
-                return summed_scan(minibatch_step, carry, order.reshape((M, -1)), zeros)
+                return jax.lax.scan(minibatch_step, carry, order.reshape((M, -1)))
             minibatches = jax.tree.map(lambda x: x[order].reshape((M, -1) + x.shape[1:]), batch)
-            return summed_scan(minibatch_step, carry, minibatches, zeros)
+            return jax.lax.scan(minibatch_step, carry, minibatches)
 
-        done, (metric_sums, grad_norm_sum) = summed_scan(
-            epoch, start, jax.random.split(key, config.num_epochs), zeros
+        done, (metrics, grad_norms) = jax.lax.scan(
+            epoch, Optimised(state.params, state.opt_state), jax.random.split(key, config.num_epochs)
         )
-        steps = config.num_epochs * M
-        mean = jax.tree.map(lambda x: x / steps, metric_sums)
-        return done.params, done.opt_state, mean, grad_norm_sum / steps
+        mean = jax.tree.map(lambda x: jnp.mean(x, axis=(0, 1)), metrics)
+        return done.params, done.opt_state, mean, jnp.mean(grad_norms)
 
     def iteration(state: TrainState) -> tuple[TrainState, IterationMetrics]:
         hp = state.hparams

@@ -1,7 +1,6 @@
 """Whole training runs on the toy task: learning, determinism, and seed-vmap equivalence."""
 
 import jax
-import jax.numpy as jnp
 import numpy as np
 import pytest
 
@@ -134,18 +133,3 @@ def test_runs_of_other_lengths_compile_to_one_program():
     (short, short_hp), (long, long_hp) = lowered(16 * 32 * 2), lowered(16 * 32 * 40)
     assert short == long
     assert short_hp.total_steps.dtype == long_hp.total_steps.dtype == jnp.float32
-
-
-def test_summed_scan_sums_what_a_scan_would_stack():
-    from ppn_jax.trainer import summed_scan
-
-    def step(carry, x):
-        return carry + x["a"], ({"a": x["a"] * carry, "b": x["b"]}, jnp.float32(1.0))
-
-    xs = {"a": jnp.arange(1.0, 6.0), "b": jnp.arange(10.0).reshape(5, 2)}
-    zeros = ({"a": jnp.zeros(()), "b": jnp.zeros((2,))}, jnp.zeros(()))
-    carry, sums = summed_scan(step, jnp.float32(2.0), xs, zeros)
-    stacked_carry, stacked = jax.lax.scan(step, jnp.float32(2.0), xs)
-    assert carry == stacked_carry
-    for summed, ys in zip(jax.tree.leaves(sums), jax.tree.leaves(stacked), strict=True):
-        np.testing.assert_array_equal(summed, ys.sum(axis=0))
