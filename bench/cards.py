@@ -4,6 +4,8 @@ commands that make them. `python bench/report.py` writes it beside the detailed 
 
 from __future__ import annotations
 
+import numpy as np
+
 from ppn_jax.analysis import pm, stats, welch_p
 
 
@@ -130,9 +132,16 @@ def _study_run(result: dict) -> list[tuple[str, str]]:
              f"{shown}; " + "; ".join(f"{' '.join(p['tasks'])} {p['wall_s']:.1f} s" for p in result["parts"]))]
 
 
+def _heads_check(result: dict) -> list[tuple[str, str]]:
+    one, apart = (float(np.median(result["sps"][side])) for side in ("one_matmul", "head_by_head"))
+    return [(f"{result['task']}, {result['algo']} d={result['depth']}, {result['num_envs']} envs x {result['seeds']} "
+             "seeds: the heads as one matmul / one by one", f"{one / apart:.3f} ({count(one)} / {count(apart)})")]
+
+
 HEADLINES = {None: _throughput, "paper_run": _paper_run, "kernels": _kernels, "scaling": _scaling,
              "study_run": _study_run, "gym_speed": _gym_speed, "gym_agreement": _gym_agreement,
-             "gym_model_changes": _gym_model_changes, "learning_check": _learning_check}
+             "gym_model_changes": _gym_model_changes, "learning_check": _learning_check,
+             "heads_check": _heads_check}
 
 
 def render_cards(loaded: list[tuple[str, dict]], words: dict) -> str:

@@ -17,6 +17,7 @@ import glob
 import json
 import os
 
+import numpy as np
 import yaml
 from cards import count, nested_loops, qualifiers, ratio, render_cards
 
@@ -323,9 +324,21 @@ def study_run(result: dict) -> tuple[str, list[str]]:
                    + "; ".join(f"`{part['command']}`" for part in result["parts"]), ""]
 
 
+def heads_check(result: dict) -> tuple[str, list[str]]:
+    """(heading, table) of the heads' A/B: each side's env steps/s (median of its rounds) and their ratio."""
+    title = (f"## {result['device_kind']}: {result['task']}, {result['algo']} d={result['depth']}, the heads as one "
+             f"matmul or one by one ({result['num_envs']} envs x {result['seeds']} seeds; {_versions(result)})")
+    sps = {name: float(np.median(rounds)) for name, rounds in result["sps"].items()}
+    apart = sps["head_by_head"]
+    out = ["| heads | env steps/s | / one by one | compiled in s |", "| --- | ---: | ---: | ---: |"]
+    out += [f"| {name.replace('_', ' ')} | {count(value)} | {value / apart:.3f} | {result['compile_s'][name]:.1f} |"
+            for name, value in sps.items()]
+    return title, [*out, "", f"Command: `{result['command']}`", ""]
+
+
 SECTIONS = {"kernels": kernels, "study_run": study_run, "learning_check": learning_check, "gym_speed": gym_speed,
             "gym_agreement": gym_agreement, "gym_model_changes": gym_model_changes, "scaling": scaling,
-            "paper_run": paper_run}
+            "paper_run": paper_run, "heads_check": heads_check}
 
 
 DETAILS_PAGE = "benchmarks-details.md"
