@@ -88,7 +88,8 @@ goals:
 
     The targets this page works toward, for ant, each figure computed from the result file its row names (brax's
     PPO was measured beside ours in the H100 throughput run, by the code before the flat optimiser, the heads'
-    one matmul and the batched reset, and in the H200 with-brax run, by the code with them; "paper-run" files come from
+    one matmul and the batched reset, and in the H200 with-brax run, by the code with them; the heads have been
+    evaluated one by one again since (the mechanisms' table says why); "paper-run" files come from
     `bench/paper_run.py`). Below the table, what holds each goal measured and not met, by the measurement that
     shows it.
   rows:
@@ -131,7 +132,9 @@ goals:
         that is a few tenths of a millisecond a step more than PPO2's, where the step's 79 kernels launch in about
         0.2 ms (the paper run's rate, about 2.7 us a kernel). At 4096 envs a minibatch is 4096 windows, so the
         depth rollout's matmuls on d + 1 states each, forward and backward, hold the time: fewer kernels cannot
-        lift the ratio, only less arithmetic per sample.
+        lift the ratio, only less arithmetic per sample. The heads' one matmul, in this figure, cost PPN d=2 more
+        than a fifth of its throughput in this setting (the H100 heads table at 4096 envs: 0.77 of the heads one
+        by one), which is why the heads are evaluated one by one again; PPO2 beside that code is not measured.
     - what: "throughput setting: PPN d=2 / PPO2 (H100, before those three)"
       file: h100-ant-throughput.json
       of: ppn_unrolled_sps.2
@@ -179,8 +182,8 @@ goals:
         same rate: the goal needs a cheaper env step (MJX's ant, five physics substeps a step, 1,040 of the
         rollout step's 1,102 kernels) as much as a cheaper update. The compile alone varies by machine: another
         H200 compiled the program before the batched reset in 46.6 s (the in-turn table), this one in 63.2.
-    - what: "kernels per PPN d=2 minibatch step (H200; an H100 compiles for the same compute capability)"
-      file: kernels-NVIDIA_H200-ant-ppn-d2.json
+    - what: "kernels per PPN d=2 minibatch step (H200, with the heads as one matmul)"
+      file: kernels-NVIDIA_H200-ant-ppn-d2-one-matmul.json
       of: loop.minibatch step
       digits: 0
       goal: {at_most: 40}
@@ -189,7 +192,9 @@ goals:
         transition twice and the heads, each layer's forward, input gradient and weight gradient), its reductions
         (the loss's means, the bias gradients, the global norm) 12 and its writes of the step's metrics into the
         epoch's stacked outputs 11; the flat optimiser and the heads' one matmul took it from 96 to 79 (the
-        per-array table). Reaching 40 needs the layers' backward passes fused across layers, which XLA does not do for dots.
+        per-array table), the same code counts 78 on an H100, and summing the metrics in the loops' carries
+        instead of stacking them takes 5 more off (the H100 summed-metrics table), 2.6% of the iteration's
+        kernels. Reaching 40 needs the layers' backward passes fused across layers, which XLA does not do for dots.
     - what: "one step of gym/Hopper-v4:newton4 (H200, 15 envs)"
       file: h200-gym-speed-15-envs.json
       of: num_envs
@@ -245,9 +250,9 @@ goals:
         2-core CPU the same read takes about a second (the mechanisms' table), so what holds the goal is loading a large GPU
         executable, not compiling anything: only a smaller training program would load faster.
 runs:
-  kernels-NVIDIA_H200-ant-ppn-d2.json: |
+  kernels-NVIDIA_H200-ant-ppn-d2-one-matmul.json: |
     `python bench/kernels.py --task ant --algo ppn --depth 2 --seeds 15 --out bench/results` on one NVIDIA H200
-    (mujoco-mjx 3.17.0, brax 0.14.2). The rollout step's inner loop of 5 is the env step's five physics substeps
+    (mujoco-mjx 3.17.0, brax 0.14.2), by the code with the heads as one matmul (commit 5a3a167). The rollout step's inner loop of 5 is the env step's five physics substeps
     (brax's `n_frames`), 1,040 of its 1,102 kernels: the 32 rollout steps are 35,264 of the iteration's 61,722
     kernels and the 10 epochs of the update 25,630, so the simulator, not the update, holds most of them. The
     segment's fresh states come from one batched reset before the rollout's loop (the loop of 4 before it, and
@@ -272,33 +277,36 @@ runs:
     `python bench/kernels.py --task ant --algo ppn --depth 2 --seeds 15 --out bench/results` on a 2-core CPU
     (mujoco-mjx 4.2.0). XLA's CPU backend fuses otherwise than the GPU's (its `ynn_fusion`s are its matrix
     kernels), so these counts show where the kernels lie, not a GPU's totals. The minibatch step holds the
-    encoder, the transition twice and the three heads as one matmul, forward and backward, and the optimiser on one
+    encoder, the transition twice and the three heads one by one, forward and backward, and the optimiser on one
     flat vector. The segment's fresh states are made in one batched reset before the rollout's loop, whose keys
     come from the loop over steps before it (the key of each step split from the one before, as a step's own
     split would).
   kernels-cpu-ant-ppn-d2-step-resets.json: |
-    The same count, same machine and versions, with each step's fresh states made inside the rollout step: the
-    one batched reset takes the rollout step from 3,713 kernels to 2,824 and the iteration from 181,266 to
-    156,718, the reset's kernels counted once per segment instead of 32 times, less the keys' loop.
+    The same count, same machine and versions, by the code with the heads as one matmul and each step's fresh
+    states made inside the rollout step: the one batched reset takes the rollout step from 3,713 kernels to
+    2,824 (the first CPU PPN table), the reset's kernels counted once per segment instead of 32 times, less the
+    keys' loop.
   kernels-cpu-ant-ppn-d2-separate-heads.json: |
     The same count, same machine and versions, with the three heads evaluated one by one (a matmul each, the
-    reward's on [s, a]): their one matmul saves the difference in the minibatch step, ten epochs of 32 over.
+    reward's on [s, a]) and each step's fresh states made inside the rollout step: against the step-resets
+    count, which differs only in the heads' one matmul, that matmul saved the difference in the minibatch step,
+    ten epochs of 32 over.
   kernels-cpu-ant-ppn-d2-per-array.json: |
     The same count, same machine and versions, with the optimiser run on each parameter array (optax's chain
     without `optax.flatten`, the grad-norm metric summed per array) and the heads one by one: against the count
     with the heads one by one, the flat vector saves the difference in the minibatch step, ten epochs of 32 over.
   learning-check-heads.json: |
-    The heads as one matmul change results in float rounding. Whether that moves what PPN d=2 learns: 5 seeds per
-    side on two tasks, trained by the code with the one matmul and by the code before it (`python
-    bench/learning_check.py` pairs the run directories; Welch's p between the sides).
+    The heads as one matmul (since removed: the mechanisms' table) change results in float rounding. Whether that
+    moves what PPN d=2 learns: 5 seeds per side on two tasks, trained by the code with the one matmul and by the
+    code before it (`python bench/learning_check.py` pairs the run directories; Welch's p between the sides).
   learning-check-resets.json: |
     The batched reset changes results only in float rounding (tested against a reset per step). Whether that
     moves what PPN d=2 learns: 5 seeds on two tasks with the one batched reset, against the same command's runs of
     the code before it (those of the heads' check with one matmul). Every seed's final and evaluation return came
     out the same.
   kernels-cpu-ant-ppo2.json: |
-    The same for PPO2: its minibatch step evaluates the policy and value heads (one matmul) on one state per
-    sample, without the transition.
+    The same for PPO2: its minibatch step evaluates the policy and value heads on one state per sample, without
+    the transition.
   kernels-cpu-gym-Hopper-v4-newton4-ppo2.json: |
     `python bench/kernels.py --task gym/Hopper-v4:newton4 --algo ppo2 --seeds 1 --num_envs 15 --out bench/results`
     on a 2-core CPU (mujoco-mjx 4.2.0): where one env step of Gymnasium's hopper goes. The rollout step's loop of
@@ -381,6 +389,27 @@ runs:
     brax's PPO (set up as in the H100 run) in one process.
   h200-ant-throughput.json: |
     `python bench/throughput.py --task ant --setting throughput`; brax's PPO was not measured in this run.
+  h100-ant-heads-4096x1.json: |
+    `python bench/heads_check.py --num_envs 4096 --seeds 1` of commit 5a3a167 on an H100 (the script went with
+    the one matmul): ant, PPN d=2 in the throughput setting, the heads as one matmul against the same parameters'
+    heads one by one, both compiled in one process and timed in turn, three rounds each (the median shown).
+    The heads one by one are faster by more than a quarter.
+  h100-ant-heads-64x15.json: |
+    The same on the same machine right after, at the paper's 64 envs x 15 seeds: the one matmul's fewer
+    kernels gain a few percent here.
+  h100-baseline-sweep.json: |
+    `python bench/study_run.py configs/sweeps/baseline.yaml --tasks TASK` on an H100, one task at a time, each
+    part a `python -m ppn_jax.sweep` process from an empty cache, by the code of commit 5a3a167 (the heads as
+    one matmul). Each task's three variants, 45 agents (15 for inverted_double_pendulum), train in one program;
+    a part's wall time beyond its compile and training is the process start, the init program and the
+    evaluations.
+  kernels-NVIDIA_H100_80GB_HBM3-ant-ppn-d2-one-matmul.json: |
+    `python bench/kernels.py --task ant --algo ppn --depth 2 --seeds 15` on an H100 (jax 0.11.2, mujoco-mjx
+    3.17.0) by the code with the heads as one matmul (commit 5a3a167): one kernel fewer per minibatch step than
+    the H200's count of the same code, 78.
+  kernels-NVIDIA_H100_80GB_HBM3-ant-ppn-d2-summed-metrics.json: |
+    The same count, same machine, by the code of commit 2e72b26, which summed the update's metrics in the loops'
+    carries: 73 kernels per minibatch step against 78, 59,827 per iteration against 61,437.
 levers: |
   ## Mechanisms and what each measured
 
@@ -395,7 +424,8 @@ levers: |
   | XLA's command buffers over the loops | `XLA_FLAGS=--xla_gpu_enable_command_buffer=+WHILE,+CONDITIONAL` | the two H100 paper-run tables, one process pair: training within a few percent of the plain run's, so each minibatch step waits on the one before, not on kernel launches; gym/Hopper-v4:newton4's step at 15 envs, the two 15-env tables on an H200: a few percent shorter, so the solver's loops are held by their kernels, not their host round trips | off |
   | bfloat16 layers (parameters, gradients and losses stay float32) | `network_dtype: bfloat16` | the "bfloat16 layers" rows; each layer rounds to about 0.4% (outputs within a few percent of float32's, a toy run still learns: tested) | off |
   | the optimiser on one flat vector of every parameter (`optax.flatten`), the grad-norm metric read off the same vector | always | kernels of ant, PPN d=2 on a 2-core CPU, `python bench/kernels.py --task ant --algo ppn --depth 2 --seeds 15`: the two CPU PPN tables, flat against per parameter array; on an H200 with the heads' one matmul together (the H200 PPN tables). Not timed apart on a card. Not bitwise: the norm sums in another order, so results differ in float rounding (the exactness tests pass unchanged) | always |
-  | the policy, value and reward heads as one matmul (their kernels side by side, zeros where the action meets the policy and value columns) | always for PPN's network (a subclass that changes a head is evaluated head by head) | kernels of ant, PPN d=2 on a 2-core CPU, the same command: the CPU PPN tables, one matmul against heads one by one; on an H200 with the flat optimiser together (the H200 PPN tables). Not bitwise: the matmul sums in another order, so results differ in float rounding; a 5-seed check on two tasks: its learning-check table | always |
+  | the policy, value and reward heads as one matmul (their kernels side by side, zeros where the action meets the policy and value columns) | removed: the heads are evaluated one by one | it took kernels off the minibatch step (the CPU PPN tables, one matmul against heads one by one; on an H200 with the flat optimiser together, the H200 PPN tables), but timed on an H100 against the heads one by one in one process (`bench/heads_check.py` of commit 5a3a167: the two H100 heads tables) it ran PPN d=2 at 1.03 of their speed in the paper setting, below the tenth of the paper run that a mechanism kept for speed must save, and at 0.77 in the throughput setting | off |
+  | the update's metrics summed in the minibatch and epoch loops' carries instead of stacked per step and averaged after | not kept | kernels of ant, PPN d=2 on an H100 by the code of commit 2e72b26 against the same count of the code before it: the two H100 count tables, 78 against 73 kernels per minibatch step and 61,437 against 59,827 per iteration (2.6%), well below that bar; the same parameters and metrics, bitwise, on a CPU | off |
   | nothing compiled at a start but the run's programs (seeds become keys inside the programs, settings are numpy scalars) | always | the test suite checks that a sweep's start and resume compile only the init, the training chunk and the evaluations; a cached start of `python train.py --task ant --seeds 15 --total_steps 20480 --eval_episodes 0` on an H200 (jax 0.11.2): 37.4 s compile first, 5.3 s from the cache; on a 2-core CPU (jax 0.10.2), `python train.py --task ant --seeds 15 --total_steps 2048 --iterations_per_chunk 1 --eval_episodes 0` twice: 50.1 s, then 1.8 s | always |
   | one program for every run length (`total_steps` is a program argument) | always | 2-core CPU (jax 0.10.2), `python train.py --task inverted_pendulum --seeds 2 --num_envs 16 --num_minibatches 4 --iterations_per_chunk 2 --eval_episodes 0 --total_steps 4096`, then a resume to 8192 and a new run of 12288: compiled in 65.5, 56.9 and 50.5 s before, 71.0, 3.7 and 3.1 s after | always |
   | every step's fresh states (`reset_states: every_step`) made in one batched reset before the rollout's loop, from the keys each step would split | always; unroll_length x num_envs states held in memory | kernels of ant, PPN d=2 on a 2-core CPU and on an H200: the CPU and the H200 PPN tables, one batched reset against a reset per step; timed on an H200, `python bench/paper_run.py --task ant` by the code with and without it on one machine: the two H200 paper-run tables (a few percent of training). Not bitwise: XLA fuses a batched reset with its consumers otherwise, so results differ in float rounding (tested against a reset per step); a 5-seed check on two tasks: its learning-check table | always |

@@ -77,5 +77,9 @@ def predict(
         model_s0 = jnp.where(encoder_model_gradients, s0, jax.lax.stop_gradient(s0))
         later = rollout_states(net, params, model_s0, actions, num_states, unroll)[:, 1:]
         states = jnp.concatenate([s0[:, None], later], axis=1)
-    heads = net.heads(params, states, actions[:, :num_states] if with_reward else None)
-    return Predictions(states=states, mean=heads.mean, value=heads.value, reward=heads.reward)
+    return Predictions(
+        states=states,
+        mean=net.policy_mean(params, states),
+        value=net.value(params, states),
+        reward=net.reward(params, states, actions[:, :num_states]) if with_reward else None,
+    )

@@ -27,14 +27,6 @@ def _small(key, shape, dtype=jnp.float32):
     return 0.01 * nn.initializers.lecun_normal()(key, shape, dtype)
 
 
-class Heads(NamedTuple):
-    """The heads' outputs at abstract states s [..., Y]."""
-
-    mean: jax.Array  # [..., A] policy mean
-    value: jax.Array  # [...]
-    reward: jax.Array | None  # [...] predicted reward of (s, a); None without an action
-
-
 class Inits(NamedTuple):
     """Kernel initialisers of a network's layers (biases start at zero)."""
 
@@ -96,27 +88,6 @@ class PPNModel(nn.Module):
 
     def reward(self, s, a):
         return self.reward_head(jnp.concatenate([s, a], axis=-1))[..., 0]
-
-    def heads(self, s, a):
-        """The policy, value and reward heads as one matmul: their kernels side by side, with zeros in the other
-        heads' rows for the action (which only the reward reads). The same parameters and values as the three
-        methods, in fewer kernels; a None: no reward. A subclass that changes a head is evaluated head by head."""
-        own = all(getattr(type(self), name) is getattr(PPNModel, name) for name in ("policy_mean", "value", "reward"))
-        if not own or not all(isinstance(head, nn.Dense) and head.use_bias for head in
-                              (self.policy_head, self.value_head, self.reward_head)):
-            return Heads(self.policy_mean(s), self.value(s), None if a is None else self.reward(s, a))
-        policy, value, reward = (head.variables["params"] for head in
-                                 (self.policy_head, self.value_head, self.reward_head))
-        kernels, biases, inputs = [policy["kernel"], value["kernel"]], [policy["bias"], value["bias"]], s
-        if a is not None:
-            kernels = [jnp.concatenate([k, jnp.zeros((a.shape[-1], k.shape[1]), k.dtype)]) for k in kernels]
-            kernels.append(reward["kernel"])
-            biases.append(reward["bias"])
-            inputs = jnp.concatenate([s, a], axis=-1)
-        kernel, bias = jnp.concatenate(kernels, axis=1), jnp.concatenate(biases)
-        out = inputs.astype(self.dtype) @ kernel.astype(self.dtype) + bias.astype(self.dtype)
-        n = self.action_size
-        return Heads(mean=out[..., :n], value=out[..., n], reward=None if a is None else out[..., n + 1])
 
     def __call__(self, obs, a):
         s = self.encode(obs)
@@ -183,7 +154,6 @@ class Network(NamedTuple):
     value: Callable  # (params, s [..., Y]) -> [...]
     transition: Callable | None  # (params, s [..., Y], a [..., A]) -> s' [..., Y]
     reward: Callable | None  # (params, s [..., Y], a [..., A]) -> [...]
-    heads: Callable  # (params, s [..., Y], a [..., A] or None) -> Heads
 
 
 @functools.cache  # one Network per shape, so programs built from it (evaluate.run_seeds) are compiled once
@@ -205,9 +175,8 @@ def make_network(kind: str, action_size: int, hidden_size: int = 128, project_st
 def network_from_module(model: nn.Module, has_model: bool = True, outputs_float32: bool = False) -> Network:
     """A `Network` of a flax module's methods: `encode`, `policy_mean`, `value` and, where `has_model`,
     `transition` and `reward` (shapes as `Network` gives them), and a `__call__(obs, action)` that touches every
-    layer, for `init`; and `heads(s, a)`, all heads at once, where the module has one (else the three methods).
-    The way to train a network of your own: subclass `PPNModel` (or write a module with these methods) and pass
-    `make_train(config, network=network_from_module(MyModel(action_size=...)))`.
+    layer, for `init`. The way to train a network of your own: subclass `PPNModel` (or write a module with these
+    methods) and pass `make_train(config, network=network_from_module(MyModel(action_size=...)))`.
     outputs_float32: cast every output to float32 (for layers computing in a lower precision)."""
 
     def method(name):
@@ -215,22 +184,13 @@ def network_from_module(model: nn.Module, has_model: bool = True, outputs_float3
         if not outputs_float32:
             return lambda params, *args: model.apply(params, *args, method=fn)
         # Losses, log-probabilities and the carried abstract state stay float32 around bfloat16 layers.
-        return lambda params, *args: jax.tree.map(lambda x: x.astype(jnp.float32),
-                                                  model.apply(params, *args, method=fn))
+        return lambda params, *args: model.apply(params, *args, method=fn).astype(jnp.float32)
 
-    policy_mean, value = method("policy_mean"), method("value")
-    reward = method("reward") if has_model else None
-    if hasattr(type(model), "heads"):
-        heads = method("heads")
-    else:
-        def heads(params, s, a):
-            return Heads(policy_mean(params, s), value(params, s), None if a is None else reward(params, s, a))
     return Network(
         init=lambda key, obs, action: model.init(key, obs, action),
         encode=method("encode"),
-        policy_mean=policy_mean,
-        value=value,
+        policy_mean=method("policy_mean"),
+        value=method("value"),
         transition=method("transition") if has_model else None,
-        reward=reward,
-        heads=heads,
+        reward=method("reward") if has_model else None,
     )

@@ -192,8 +192,7 @@ def make_train(config: Config, shared_with: tuple[Config, ...] = (), env: Any = 
         if config.normalize_rewards:
             rewards = normalize.scale(state.return_stats, rewards, hp.reward_clip)
         encoded = net.encode(p, obs)
-        heads = net.heads(p, encoded, traj.action if use_reward else None)
-        values = heads.value
+        values = net.value(p, encoded)
         next_values = net.value(p, net.encode(p, next_obs))
         terminated, truncated = traj.step.terminated, traj.step.truncated
         if shape.bootstrap_truncation != (True,):  # an agent's time-limit cut may end the return as a termination
@@ -205,7 +204,7 @@ def make_train(config: Config, shared_with: tuple[Config, ...] = (), env: Any = 
             standardized = standardize(advantages)
             advantages = jnp.where(hp.minibatch_advantages, advantages, standardized) if minibatch_advantages \
                 else standardized
-        reward_old = heads.reward if use_reward else jnp.zeros_like(values)
+        reward_old = net.reward(p, encoded, traj.action) if use_reward else jnp.zeros_like(values)
         reward_targets = rewards
         if use_reward:
             standardized = (rewards - jnp.mean(rewards)) / (jnp.std(rewards) + 1e-8)

@@ -1,14 +1,12 @@
-"""The depth rollout (one lax.scan) against a Python loop over f_core; the abstract state stays unit length; the
-heads as one matmul against the three heads."""
+"""The depth rollout (one lax.scan) against a Python loop over f_core; the abstract state stays unit length."""
 
-import flax.linen as nn
 import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
 
 from ppn_jax import core
-from ppn_jax.networks import BaselinesModel, PPNModel, make_network, network_from_module
+from ppn_jax.networks import make_network
 
 
 def test_scan_rollout_equals_a_python_loop_over_f_core():
@@ -83,49 +81,3 @@ def test_bfloat16_layers_keep_float32_parameters_and_outputs_near_float32(kind):
         assert b.dtype == jnp.float32
         # bfloat16 keeps 8 significant bits: each layer rounds to about 0.4%, compounded over three layers
         np.testing.assert_allclose(np.asarray(b), np.asarray(a), rtol=0.05, atol=0.02 * float(jnp.abs(a).max()))
-
-
-class _OwnRewardPPN(PPNModel):
-    """PPN's model with a reward head of its own: two layers on [s, a]."""
-
-    def setup(self):
-        super().setup()
-        self.reward_hidden = nn.Dense(8)
-
-    def reward(self, s, a):
-        return self.reward_head(jnp.tanh(self.reward_hidden(jnp.concatenate([s, a], axis=-1))))[..., 0]
-
-
-def _heads_and_methods(net, params, s, a):
-    """net.heads with and without the action, and the three methods, in one compiled call."""
-    reward = net.reward(params, s, a) if net.reward else None
-    return (net.heads(params, s, a if net.reward else None), net.heads(params, s, None),
-            (net.policy_mean(params, s), net.value(params, s), reward))
-
-
-@pytest.mark.parametrize("dtype", ["float32", "bfloat16"])
-def test_the_heads_as_one_matmul_equal_the_three_heads(dtype):
-    net = make_network("ppn", 3, hidden_size=16, dtype=dtype)
-    k1, k2, k3 = jax.random.split(jax.random.PRNGKey(4), 3)
-    params = net.init(k1, jnp.zeros(6), jnp.zeros(3))
-    obs, a = jax.random.normal(k2, (5, 4, 6)), jax.random.normal(k3, (5, 4, 3))
-    s = jax.jit(net.encode)(params, obs)
-    heads, without_action, methods = jax.jit(_heads_and_methods, static_argnums=0)(net, params, s, a)
-    tolerance = 1e-6 if dtype == "float32" else 1e-2
-    for got, want in zip(heads, methods, strict=True):
-        assert got.dtype == jnp.float32 and got.shape == want.shape
-        np.testing.assert_allclose(got, want, rtol=tolerance, atol=tolerance)
-    assert without_action.reward is None
-    np.testing.assert_allclose(without_action.mean, heads.mean, rtol=1e-6, atol=1e-7)
-
-
-@pytest.mark.parametrize("model", [_OwnRewardPPN(action_size=3, hidden_size=16), BaselinesModel(action_size=3)])
-def test_heads_of_a_network_with_heads_of_its_own_are_its_methods(model):
-    net = network_from_module(model, has_model=isinstance(model, PPNModel))
-    params = net.init(jax.random.PRNGKey(5), jnp.zeros(6), jnp.zeros(3))
-    s = jax.jit(net.encode)(params, jnp.ones((4, 6)))
-    heads, _, methods = jax.jit(_heads_and_methods, static_argnums=0)(net, params, s, jnp.ones((4, 3)))
-    for got, want in zip(heads, methods, strict=True):
-        assert (got is None) == (want is None)
-        if want is not None:
-            np.testing.assert_allclose(got, want, rtol=1e-6)
