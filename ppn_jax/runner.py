@@ -22,6 +22,7 @@ from ppn_jax import checkpoint, compiling, distributed, evaluate, parallel, plot
 from ppn_jax.config import Config, save_yaml
 from ppn_jax.distributed import say
 from ppn_jax.errors import NonFiniteError, OutOfMemory, RunInterrupted
+from ppn_jax.program import init_args, init_program
 from ppn_jax.trainer import Trainer, make_train
 
 
@@ -156,6 +157,23 @@ def train_runs(configs: list[Config], resume_dirs: list[str | None] | None = Non
         finally:
             for lock in locks:
                 lock.release()
+
+
+def compile_ahead(configs: list[Config]) -> None:
+    """Compile the programs that `train_runs(configs)` will compile for these fresh runs, the init program and the
+    training chunk, into JAX's persistent compilation cache, from which that call then reads them; nothing where
+    the cache is off. A sweep runs this for its next program on a thread while one trains: XLA holds no Python
+    lock while it compiles, and the card is not needed for it."""
+    compiling.use_compilation_cache(configs[0].compilation_cache)
+    if not jax.config.jax_compilation_cache_dir:
+        return
+    trainer = make_train(configs[0], tuple(configs[1:]))
+    num_agents = sum(c.seeds for c in configs)
+    layout = parallel.plan(configs[0], num_agents)
+    args = init_args(configs)
+    compiling.compile_program(init_program(trainer), args, out_shardings=parallel.everywhere(layout))
+    abstract_state = parallel.stacked_shape(jax.eval_shape(init_program(trainer), *args), num_agents)
+    parallel.compile_chunk(layout, jax.vmap(trainer.train_chunk), parallel.abstract_placed(layout, abstract_state))
 
 
 def non_finite(metrics, first_iteration: int, first_seed: int, run_dir: str) -> str | None:

@@ -17,7 +17,9 @@ the wrong shape, or edited so that a resumed run would train on other settings t
 sweep with one sentence and exit code 2 before anything trains.
 Runs of one task that differ only in algorithm, depths, clipping or traced fields (PPO2, PPN d=1 and PPN d=2 of
 the baseline comparison) train side by side in one compiled program: each keeps its own run directory and result,
-and the program costs little more than its deepest run alone while the simulator is latency-bound.
+and the program costs little more than its deepest run alone while the simulator is latency-bound. On an
+accelerator, while one program trains, the next is compiled on a thread into JAX's persistent compilation cache
+(`runner.compile_ahead`), so that its start reads it from there instead of compiling.
 A run with `seed: S` (agents S, S + 1, ...) is named with `_seedS`: listed beside the same run from seed 0, it adds
 seeds to it, and the analysis merges the two results into one row (`analysis.merge_seed_parts`).
 """
@@ -28,6 +30,7 @@ import json
 import os
 import sys
 import time
+from concurrent.futures import ThreadPoolExecutor
 from typing import Any
 
 from ppn_jax import checkpoint, rundir, runlog, specs
@@ -172,7 +175,7 @@ def run_sweep(spec: dict[str, Any], configs: list[Config], minutes: float | None
     A run whose loss or parameters go non-finite is marked failed (its directory gets a FAILED file with the reason,
     and later sweeps skip it until that file is removed); the other runs of its program resume without it."""
     from ppn_jax.errors import NonFiniteError, RunInterrupted
-    from ppn_jax.runner import train_runs
+    from ppn_jax.runner import compile_ahead, train_runs
 
     deadline = None if minutes is None else time.time() + 60 * minutes
 
@@ -213,35 +216,54 @@ def run_sweep(spec: dict[str, Any], configs: list[Config], minutes: float | None
         if checkpoint.saved_iterations(runlog.run_path(config)):
             run_dir = runlog.run_path(config)
             rundir.check_resume_changes(rundir.saved_config(run_dir), config, run_dir)
-    while pending and not past_deadline():
-        group = program_groups(pending, spec.get("share_programs", True))[0]
-        run_dirs = [runlog.run_path(c) for c in group]
-        resume = [d if checkpoint.saved_iterations(d) else None for d in run_dirs]
-        names = [f"{c.run_name} ({'resuming' if r else 'starting'})" for c, r in zip(group, resume, strict=True)]
-        print(f"sweep {spec['name']}: {', '.join(names)}", file=sys.stderr)
-        try:
-            # A sweep run without a checkpoint starts again from scratch: whatever an attempt left there is its own.
-            summaries = train_runs(group, resume, overwrite=True,
-                                   callbacks=() if deadline is None else (lambda _: not past_deadline(),))
-        except RunInterrupted as e:
-            # Not e's per-run `train.py --resume` hint: resumed apart, runs that shared a program would compile twice.
-            reason = "the --minutes deadline" if past_deadline() else e.reason
-            print(f"sweep {spec['name']}: {', '.join(c.run_name for c in group)} stopped by {reason} after "
-                  f"iteration {e.iteration}; checkpoints saved", file=sys.stderr)
-            status.update({c.run_name: "stopped" for c in group})
-            break
-        except NonFiniteError as e:
-            print(e, file=sys.stderr)
-            with open(os.path.join(e.run_dir, FAILED_MARKER), "w") as f:
-                f.write(f"{e}\n")
-            failed = group[[os.path.abspath(d) for d in run_dirs].index(os.path.abspath(e.run_dir))]
-            status[failed.run_name] = "failed"
-            pending.remove(failed)
-            continue
-        for config, summary in zip(group, summaries, strict=True):
-            status[config.run_name] = finish(config, summary)
-            pending.remove(config)
+    ahead = ThreadPoolExecutor(1, thread_name_prefix="compile-ahead")
+    try:
+        while pending and not past_deadline():
+            groups = program_groups(pending, spec.get("share_programs", True))
+            group = groups[0]
+            if len(groups) > 1 and compiles_ahead(deadline) and not any(
+                    checkpoint.saved_iterations(runlog.run_path(c)) for c in groups[1]):
+                # Whatever goes wrong there, the next program's own start compiles it again and reports it.
+                ahead.submit(compile_ahead, groups[1])
+            run_dirs = [runlog.run_path(c) for c in group]
+            resume = [d if checkpoint.saved_iterations(d) else None for d in run_dirs]
+            names = [f"{c.run_name} ({'resuming' if r else 'starting'})" for c, r in zip(group, resume, strict=True)]
+            print(f"sweep {spec['name']}: {', '.join(names)}", file=sys.stderr)
+            try:
+                # A sweep run without a checkpoint starts again from scratch: whatever an attempt left there is its
+                # own.
+                summaries = train_runs(group, resume, overwrite=True,
+                                       callbacks=() if deadline is None else (lambda _: not past_deadline(),))
+            except RunInterrupted as e:
+                # Not e's per-run `train.py --resume` hint: resumed apart, runs that shared a program would compile
+                # twice.
+                reason = "the --minutes deadline" if past_deadline() else e.reason
+                print(f"sweep {spec['name']}: {', '.join(c.run_name for c in group)} stopped by {reason} after "
+                      f"iteration {e.iteration}; checkpoints saved", file=sys.stderr)
+                status.update({c.run_name: "stopped" for c in group})
+                break
+            except NonFiniteError as e:
+                print(e, file=sys.stderr)
+                with open(os.path.join(e.run_dir, FAILED_MARKER), "w") as f:
+                    f.write(f"{e}\n")
+                failed = group[[os.path.abspath(d) for d in run_dirs].index(os.path.abspath(e.run_dir))]
+                status[failed.run_name] = "failed"
+                pending.remove(failed)
+                continue
+            for config, summary in zip(group, summaries, strict=True):
+                status[config.run_name] = finish(config, summary)
+                pending.remove(config)
+    finally:
+        ahead.shutdown(cancel_futures=True)  # a stop waits for a compile in flight, a minute at most
     return {c.run_name: status.get(c.run_name, "not started") for c in configs}
+
+
+def compiles_ahead(deadline: float | None) -> bool:
+    """Whether a sweep compiles its next program while one trains: on an accelerator of a one-process sweep
+    without a deadline (a CPU's cores are the training's own, and a stop at a deadline would wait for the compile)."""
+    import jax
+
+    return deadline is None and jax.default_backend() != "cpu" and jax.process_count() == 1
 
 
 def main(argv: list[str] | None = None) -> int:

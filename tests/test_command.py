@@ -106,3 +106,30 @@ def test_the_train_further_hint_doubles_the_steps_the_run_trained_not_the_ones_a
     assert config.num_iterations * config.batch_size == 20480  # rounded up to one whole chunk
     hint = cli.closing_lines(config, {"run_dir": "runs/r", "mean_return": 1.0, "std_return": 0.0})
     assert "python train.py --resume runs/r --total_steps 40960" in hint  # longer than the run, so it is taken
+
+
+COMPILE_AHEAD = """
+import os, sys
+from ppn_jax.config import Config
+from ppn_jax.runner import compile_ahead, train_runs
+cache = os.environ["JAX_COMPILATION_CACHE_DIR"]
+base = Config(task="toy_balance", num_envs=16, num_minibatches=4, total_steps=1024, iterations_per_chunk=2, seeds=2,
+              eval_episodes=0, progress=False, run_dir=sys.argv[1])
+runs = [base.replace(algo="ppo2", run_name="ppo2"), base.replace(algo="ppn", depth=2, run_name="ppn")]
+compile_ahead(runs)
+ahead = set(os.listdir(cache))
+train_runs(runs)
+print(len(ahead), len(set(os.listdir(cache)) - ahead))
+"""
+
+
+def test_programs_compiled_ahead_are_what_the_start_reads_from_the_compilation_cache(tmp_path):
+    """A sweep compiles its next program while one trains: `compile_ahead` must put the init program and the
+    training chunk in JAX's persistent cache under the very keys the runs' start looks up, so that the start
+    compiles nothing new (a fresh process: the cache folder is chosen once per process)."""
+    environment = {**os.environ, "JAX_COMPILATION_CACHE_DIR": str(tmp_path / "cache")}
+    result = subprocess.run([sys.executable, "-c", COMPILE_AHEAD, str(tmp_path / "runs")], capture_output=True,
+                            text=True, timeout=900, cwd=ROOT, env=environment)
+    assert result.returncode == 0, result.stderr[-3000:]
+    ahead, added = map(int, result.stdout.split()[-2:])
+    assert ahead >= 1 and added == 0, result.stdout

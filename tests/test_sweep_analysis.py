@@ -172,6 +172,26 @@ def test_a_finished_run_is_checked_against_the_edited_spec(tmp_path, capsys):
     assert not (tmp_path / "runs" / "edited" / "toy_balance_ppn_d1").exists()  # nothing trained
 
 
+def test_the_next_program_compiles_ahead_while_one_trains(tmp_path, monkeypatch):
+    """On an accelerator a sweep hands its next program's fresh runs to `runner.compile_ahead` (on a thread) before
+    the first program trains, once for each program after the first, and its results are unchanged by it."""
+    from ppn_jax import runner
+
+    asked = []
+    monkeypatch.setattr(sweep, "compiles_ahead", lambda deadline: deadline is None)
+    monkeypatch.setattr(runner, "compile_ahead", lambda configs: asked.append([c.run_name for c in configs]))
+    spec = {"name": "ahead", "results": str(tmp_path / "results"), "runs_dir": str(tmp_path / "runs"),
+            "share_programs": False,
+            "common": {"total_steps": 16 * 32 * 2, "seeds": 1, "num_envs": 16, "num_minibatches": 4,
+                       "episode_length": 50, "iterations_per_chunk": 2, "eval_episodes": 0, "progress": False},
+            "tasks": ["toy_balance"], "variants": [{"algo": "ppo2"}, {"algo": "ppn", "depth": 1}]}
+    path = tmp_path / "spec.yaml"
+    path.write_text(yaml.safe_dump(spec))
+    assert sweep.main([str(path)]) == 0
+    assert asked == [["toy_balance_ppn_d1"]]
+    assert sorted(os.listdir(tmp_path / "results" / "ahead")) == ["toy_balance_ppn_d1.json", "toy_balance_ppo2.json"]
+
+
 def test_two_runs_that_one_label_cannot_tell_apart_stop_the_analysis(tmp_path, capsys):
     results = tmp_path / "results"
     synthetic(results, "lr", "ant", "ppo2", None, [800.0, 1200.0])
