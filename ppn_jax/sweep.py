@@ -30,7 +30,7 @@ import json
 import os
 import sys
 import time
-from concurrent.futures import ThreadPoolExecutor
+from concurrent.futures import Future, ThreadPoolExecutor, wait
 from typing import Any
 
 from ppn_jax import checkpoint, rundir, runlog, specs
@@ -175,7 +175,7 @@ def run_sweep(spec: dict[str, Any], configs: list[Config], minutes: float | None
     A run whose loss or parameters go non-finite is marked failed (its directory gets a FAILED file with the reason,
     and later sweeps skip it until that file is removed); the other runs of its program resume without it."""
     from ppn_jax.errors import NonFiniteError, RunInterrupted
-    from ppn_jax.runner import compile_ahead, train_runs
+    from ppn_jax.runner import train_runs
 
     deadline = None if minutes is None else time.time() + 60 * minutes
 
@@ -217,14 +217,19 @@ def run_sweep(spec: dict[str, Any], configs: list[Config], minutes: float | None
             run_dir = runlog.run_path(config)
             rundir.check_resume_changes(rundir.saved_config(run_dir), config, run_dir)
     ahead = ThreadPoolExecutor(1, thread_name_prefix="compile-ahead")
+    compiling: dict[tuple[str, ...], Future] = {}  # programs compiling ahead, by their runs' names
     try:
         while pending and not past_deadline():
             groups = program_groups(pending, spec.get("share_programs", True))
             group = groups[0]
+            if (names := tuple(c.run_name for c in group)) in compiling:
+                # Waiting for it is never slower than compiling it again. Whatever went wrong there, this start
+                # compiles it again and reports it.
+                wait([compiling.pop(names)])
+            callbacks = () if deadline is None else (lambda _: not past_deadline(),)
             if len(groups) > 1 and compiles_ahead(deadline) and not any(
                     checkpoint.saved_iterations(runlog.run_path(c)) for c in groups[1]):
-                # Whatever goes wrong there, the next program's own start compiles it again and reports it.
-                ahead.submit(compile_ahead, groups[1])
+                callbacks = (begin_compile_ahead(ahead, compiling, groups[1]),)
             run_dirs = [runlog.run_path(c) for c in group]
             resume = [d if checkpoint.saved_iterations(d) else None for d in run_dirs]
             names = [f"{c.run_name} ({'resuming' if r else 'starting'})" for c, r in zip(group, resume, strict=True)]
@@ -232,8 +237,7 @@ def run_sweep(spec: dict[str, Any], configs: list[Config], minutes: float | None
             try:
                 # A sweep run without a checkpoint starts again from scratch: whatever an attempt left there is its
                 # own.
-                summaries = train_runs(group, resume, overwrite=True,
-                                       callbacks=() if deadline is None else (lambda _: not past_deadline(),))
+                summaries = train_runs(group, resume, overwrite=True, callbacks=callbacks)
             except RunInterrupted as e:
                 # Not e's per-run `train.py --resume` hint: resumed apart, runs that shared a program would compile
                 # twice.
@@ -256,6 +260,20 @@ def run_sweep(spec: dict[str, Any], configs: list[Config], minutes: float | None
     finally:
         ahead.shutdown(cancel_futures=True)  # a stop waits for a compile in flight, a minute at most
     return {c.run_name: status.get(c.run_name, "not started") for c in configs}
+
+
+def begin_compile_ahead(pool: ThreadPoolExecutor, compiling: dict, group: list[Config]):
+    """A training callback that, at the first chunk's end (the program's own compile done), begins compiling
+    `group`'s program ahead on `pool`, into `compiling` by its runs' names."""
+    from ppn_jax.runner import compile_ahead
+
+    names = tuple(c.run_name for c in group)
+
+    def begin(_chunk_end) -> None:
+        if names not in compiling:  # called for every run at every chunk's end: once is enough
+            compiling[names] = pool.submit(compile_ahead, group)
+
+    return begin
 
 
 def compiles_ahead(deadline: float | None) -> bool:
