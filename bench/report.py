@@ -243,6 +243,10 @@ def goals(results: dict[str, dict], rows: list[dict]) -> list[str]:
         bound, limit = next(iter(row["goal"].items()))
         met = "" if now is None else ("yes" if (now >= limit if bound == "at_least" else now <= limit) else "no")
         shown = "not measured" if now is None else f"{now:.{row.get('digits', 2)}f}{row.get('unit', '')}"
+        if now is None and result is not None and result.get("kind") == "study_run":  # timed in parts, not all yet
+            timed = len(result["tasks"]) - len(result["tasks_left"])
+            shown = (f"{sum(p['wall_s'] for p in result['parts']):.0f}{row.get('unit', '')} for {timed} of "
+                     f"{len(result['tasks'])} tasks")
         sign = ">=" if bound == "at_least" else "<="
         out.append(f"| {row['what']} | {row['file']} | {shown} | {sign} {limit}{row.get('unit', '')} | {met} |")
         if row.get("why"):

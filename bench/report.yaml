@@ -218,7 +218,8 @@ goals:
       digits: 0
       goal: {at_most: 1200}
       why: |
-        not measured yet. `python bench/study_run.py configs/sweeps/baseline.yaml` times it, whole or in parts
+        not measured whole yet: the parts timed so far (the H100 sweep table, one task each) take most of the
+        goal. `python bench/study_run.py configs/sweeps/baseline.yaml` times it, whole or in parts
         (`--tasks`) whose walls it sums once every task is timed: eight programs (a task's PPO2, PPN d=1 and
         d=2 train as one, 45 agents), each compiled and trained in turn. What will hold it: each program's 490
         iterations of 32 env steps follow one another, and brax's hopper, the study's own task, steps 15 envs and
