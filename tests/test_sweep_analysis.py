@@ -172,6 +172,7 @@ def test_a_finished_run_is_checked_against_the_edited_spec(tmp_path, capsys):
     assert not (tmp_path / "runs" / "edited" / "toy_balance_ppn_d1").exists()  # nothing trained
 
 
+@pytest.mark.full  # two programs trained: the default tier keeps its five minutes
 def test_the_next_program_compiles_ahead_while_one_trains(tmp_path, monkeypatch):
     """On an accelerator a sweep hands its next program's fresh runs to `runner.compile_ahead` (on a thread) before
     the first program trains, once for each program after the first, and its results are unchanged by it."""
