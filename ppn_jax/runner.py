@@ -133,9 +133,7 @@ def train_runs(configs: list[Config], resume_dirs: list[str | None] | None = Non
             set_up["init"] = time.time() - before_init  # the restore, or the init program's compile and run
             say(f"compiling the training program ({runlog.count(num_agents, 'agent')}; tens of seconds on a CPU, "
                 "a minute or two for a large MJX task)")
-            abstract_state = parallel.stacked_shape(start_state.state, num_agents)
-            compiled = parallel.compile_chunk(layout, jax.vmap(trainer.train_chunk),
-                                              parallel.abstract_placed(layout, abstract_state))
+            compiled = compile_training(trainer, layout, parallel.stacked_shape(start_state.state, num_agents))
             _prepare_dirs(configs, resume_dirs, run_dirs, start_state.iteration)
         except BaseException as e:
             for lock, resume_dir in zip(locks, resume_dirs, strict=True):
@@ -171,9 +169,15 @@ def compile_ahead(configs: list[Config]) -> None:
     num_agents = sum(c.seeds for c in configs)
     layout = parallel.plan(configs[0], num_agents)
     args = init_args(configs)
-    compiling.compile_program(init_program(trainer), args, out_shardings=parallel.everywhere(layout))
-    abstract_state = parallel.stacked_shape(jax.eval_shape(init_program(trainer), *args), num_agents)
-    parallel.compile_chunk(layout, jax.vmap(trainer.train_chunk), parallel.abstract_placed(layout, abstract_state))
+    starts.compile_init(trainer, args, layout)
+    compile_training(trainer, layout, parallel.stacked_shape(jax.eval_shape(init_program(trainer), *args), num_agents))
+
+
+def compile_training(trainer: Trainer, layout, abstract_state) -> compiling.Compiled:
+    """The training chunk of `trainer`'s agents compiled for a stacked state of this shape (leaves [agents, ...])
+    laid out as the layout places it: one function, so that `compile_ahead` and a start compile the same program."""
+    placed = parallel.abstract_placed(layout, abstract_state)
+    return parallel.compile_chunk(layout, jax.vmap(trainer.train_chunk), placed)
 
 
 def non_finite(metrics, first_iteration: int, first_seed: int, run_dir: str) -> str | None:

@@ -27,6 +27,11 @@ def restore(trainer: Trainer, config: Config, run_dir: str, layout: parallel.Pla
     return state.replace(hparams=hparams), iteration
 
 
+def compile_init(trainer: Trainer, args, layout) -> compiling.Compiled:
+    """The init program compiled for `args` (`init_args` of fresh runs), its state on every device of the layout."""
+    return compiling.compile_program(init_program(trainer), args, out_shardings=parallel.everywhere(layout))
+
+
 class Start(NamedTuple):
     """Where the runs start: their stacked state (leaves [agents, ...]) and the iteration they share."""
 
@@ -51,7 +56,7 @@ def start_states(trainer: Trainer, configs: list[Config], resume_dirs: list[str 
     if not fresh:
         return Start(parallel.stack_on_host([restored[d][0] for d in resume_dirs]), saved.pop())
     args = init_args(fresh)
-    init = compiling.compile_program(init_program(trainer), args, out_shardings=parallel.everywhere(layout))
+    init = compile_init(trainer, args, layout)
     initial = init.call(*args)
     if len(fresh) == len(configs):
         return Start(initial, 0)

@@ -33,6 +33,8 @@ import time
 from concurrent.futures import Future, ThreadPoolExecutor, wait
 from typing import Any
 
+import jax
+
 from ppn_jax import checkpoint, rundir, runlog, specs
 from ppn_jax.config import (
     PPN_DEFAULT_DEPTH,
@@ -218,47 +220,43 @@ def run_sweep(spec: dict[str, Any], configs: list[Config], minutes: float | None
             rundir.check_resume_changes(rundir.saved_config(run_dir), config, run_dir)
     ahead = ThreadPoolExecutor(1, thread_name_prefix="compile-ahead")
     compiling: dict[tuple[str, ...], Future] = {}  # programs compiling ahead, by their runs' names
-    try:
-        while pending and not past_deadline():
-            groups = program_groups(pending, spec.get("share_programs", True))
-            group = groups[0]
-            if (names := tuple(c.run_name for c in group)) in compiling:
-                # Waiting for it is never slower than compiling it again. Whatever went wrong there, this start
-                # compiles it again and reports it.
-                wait([compiling.pop(names)])
-            callbacks = () if deadline is None else (lambda _: not past_deadline(),)
-            if len(groups) > 1 and compiles_ahead(deadline) and not any(
-                    checkpoint.saved_iterations(runlog.run_path(c)) for c in groups[1]):
-                callbacks = (begin_compile_ahead(ahead, compiling, groups[1]),)
-            run_dirs = [runlog.run_path(c) for c in group]
-            resume = [d if checkpoint.saved_iterations(d) else None for d in run_dirs]
-            names = [f"{c.run_name} ({'resuming' if r else 'starting'})" for c, r in zip(group, resume, strict=True)]
-            print(f"sweep {spec['name']}: {', '.join(names)}", file=sys.stderr)
-            try:
-                # A sweep run without a checkpoint starts again from scratch: whatever an attempt left there is its
-                # own.
-                summaries = train_runs(group, resume, overwrite=True, callbacks=callbacks)
-            except RunInterrupted as e:
-                # Not e's per-run `train.py --resume` hint: resumed apart, runs that shared a program would compile
-                # twice.
-                reason = "the --minutes deadline" if past_deadline() else e.reason
-                print(f"sweep {spec['name']}: {', '.join(c.run_name for c in group)} stopped by {reason} after "
-                      f"iteration {e.iteration}; checkpoints saved", file=sys.stderr)
-                status.update({c.run_name: "stopped" for c in group})
-                break
-            except NonFiniteError as e:
-                print(e, file=sys.stderr)
-                with open(os.path.join(e.run_dir, FAILED_MARKER), "w") as f:
-                    f.write(f"{e}\n")
-                failed = group[[os.path.abspath(d) for d in run_dirs].index(os.path.abspath(e.run_dir))]
-                status[failed.run_name] = "failed"
-                pending.remove(failed)
-                continue
-            for config, summary in zip(group, summaries, strict=True):
-                status[config.run_name] = finish(config, summary)
-                pending.remove(config)
-    finally:
-        ahead.shutdown(cancel_futures=True)  # a stop waits for a compile in flight, a minute at most
+    while pending and not past_deadline():
+        groups = program_groups(pending, spec.get("share_programs", True))
+        group = groups[0]
+        if (group_names := tuple(c.run_name for c in group)) in compiling:
+            # Waiting for it is never slower than compiling it again. Whatever went wrong there, this start
+            # compiles it again and reports it.
+            wait([compiling.pop(group_names)])
+        callbacks = () if deadline is None else (lambda _: not past_deadline(),)
+        if len(groups) > 1 and compiles_ahead(deadline) and not any(
+                checkpoint.saved_iterations(runlog.run_path(c)) for c in groups[1]):
+            callbacks = (begin_compile_ahead(ahead, compiling, groups[1]),)
+        run_dirs = [runlog.run_path(c) for c in group]
+        resume = [d if checkpoint.saved_iterations(d) else None for d in run_dirs]
+        names = [f"{c.run_name} ({'resuming' if r else 'starting'})" for c, r in zip(group, resume, strict=True)]
+        print(f"sweep {spec['name']}: {', '.join(names)}", file=sys.stderr)
+        try:
+            # A sweep run without a checkpoint starts again from scratch: whatever an attempt left there is its own.
+            summaries = train_runs(group, resume, overwrite=True, callbacks=callbacks)
+        except RunInterrupted as e:
+            # Not e's per-run `train.py --resume` hint: resumed apart, runs that shared a program would compile twice.
+            reason = "the --minutes deadline" if past_deadline() else e.reason
+            print(f"sweep {spec['name']}: {', '.join(c.run_name for c in group)} stopped by {reason} after "
+                  f"iteration {e.iteration}; checkpoints saved", file=sys.stderr)
+            status.update({c.run_name: "stopped" for c in group})
+            break
+        except NonFiniteError as e:
+            print(e, file=sys.stderr)
+            with open(os.path.join(e.run_dir, FAILED_MARKER), "w") as f:
+                f.write(f"{e}\n")
+            failed = group[[os.path.abspath(d) for d in run_dirs].index(os.path.abspath(e.run_dir))]
+            status[failed.run_name] = "failed"
+            pending.remove(failed)
+            continue
+        for config, summary in zip(group, summaries, strict=True):
+            status[config.run_name] = finish(config, summary)
+            pending.remove(config)
+    ahead.shutdown(cancel_futures=True)  # a compile in flight is waited for, a minute at most
     return {c.run_name: status.get(c.run_name, "not started") for c in configs}
 
 
@@ -279,8 +277,6 @@ def begin_compile_ahead(pool: ThreadPoolExecutor, compiling: dict, group: list[C
 def compiles_ahead(deadline: float | None) -> bool:
     """Whether a sweep compiles its next program while one trains: on an accelerator of a one-process sweep
     without a deadline (a CPU's cores are the training's own, and a stop at a deadline would wait for the compile)."""
-    import jax
-
     return deadline is None and jax.default_backend() != "cpu" and jax.process_count() == 1
 
 
