@@ -138,10 +138,17 @@ def _heads_check(result: dict) -> list[tuple[str, str]]:
              "seeds: the heads as one matmul / one by one", f"{one / apart:.3f} ({count(one)} / {count(apart)})")]
 
 
+def _line_search(result: dict) -> list[tuple[str, str]]:
+    ratios = "; ".join(f"{task} {row['early_stop_sps'] / row['fixed_sps']:.2f}"
+                       for task, row in result["tasks"].items())
+    return [(f"MJX's line search stopped with the batch's searches, env steps/s against its fixed loop "
+             f"({result['num_envs']} envs)", ratios)]
+
+
 HEADLINES = {None: _throughput, "paper_run": _paper_run, "kernels": _kernels, "scaling": _scaling,
              "study_run": _study_run, "gym_speed": _gym_speed, "gym_agreement": _gym_agreement,
              "gym_model_changes": _gym_model_changes, "learning_check": _learning_check,
-             "heads_check": _heads_check}
+             "heads_check": _heads_check, "line_search": _line_search}
 
 
 def render_cards(loaded: list[tuple[str, dict]], words: dict) -> str:

@@ -274,20 +274,18 @@ def kernels(result: dict) -> tuple[str, list[str]]:
              f"{result['num_epochs']} epochs; jax {result['jax_version']})")
     out = ["| loop | trip count | kernels per pass | most frequent in its body |", "| --- | ---: | ---: | --- |"]
 
-    def rows(loops: list[dict], parent: int | None) -> None:
+    def rows(loops: list[dict], parent: int | None, level: int) -> None:
         for loop in loops:
             share = (loop["trip_count"] or 1) * loop["kernels_per_pass"]
             if parent is not None and loop["role"] != "minibatch step" and share < parent / 10:
                 continue  # small inner loops (the PRNG's rounds) are counted in their parents' passes
             top = ", ".join(f"{name} {n}" for name, n in loop["top_ops"])
             trip = loop["trip_count"] if loop["trip_count"] is not None else "data-dependent"
-            indent = "" if parent is None else "- "
-            out.append(f"| {indent}{loop['role']} | {trip} | {count(loop['kernels_per_pass'])} | {top} |")
-            if parent is None:  # one level of inner loops
-                rows(loop["loops"], loop["kernels_per_pass"])
+            out.append(f"| {'- ' * level}{loop['role']} | {trip} | {count(loop['kernels_per_pass'])} | {top} |")
+            rows(loop["loops"], loop["kernels_per_pass"], level + 1)  # the solver's loops lie two levels down
 
     rows([loop for loop in result["loops"]  # the loops that hold at least 1% of the iteration's kernels
-          if (loop["trip_count"] or 1) * loop["kernels_per_pass"] >= result["kernels_per_iteration"] / 100], None)
+          if (loop["trip_count"] or 1) * loop["kernels_per_pass"] >= result["kernels_per_iteration"] / 100], None, 0)
     out.append(f"| whole iteration | 1 | {count(result['kernels_per_iteration'])} | |")
     return title, out + [""]
 
@@ -340,9 +338,22 @@ def heads_check(result: dict) -> tuple[str, list[str]]:
     return title, [*out, "", f"Command: `{result['command']}`", ""]
 
 
+def line_search(result: dict) -> tuple[str, list[str]]:
+    """(heading, table) of MJX's line search with its loop of fixed length and with the early stop, per task."""
+    title = (f"## {result['device_kind']}: MJX's line search, its fixed loop or stopped with the batch's searches "
+             f"({result['num_envs']} envs, {result['steps']} env steps per call; {_versions(result)})")
+    out = ["| task | ls_iterations | MJX's loop, env steps/s | early stop | early stop / MJX's loop | final "
+           "observations |", "| --- | ---: | ---: | ---: | ---: | --- |"]
+    for task, row in result["tasks"].items():
+        same = "bitwise equal" if row["bitwise_equal"] else "differ"
+        out.append(f"| {task} | {row['ls_iterations']} | {count(row['fixed_sps'])} | {count(row['early_stop_sps'])} "
+                   f"| {ratio(row['early_stop_sps'], row['fixed_sps'])} | {same} |")
+    return title, [*out, "", f"Command: `{result['command']}`", ""]
+
+
 SECTIONS = {"kernels": kernels, "study_run": study_run, "learning_check": learning_check, "gym_speed": gym_speed,
             "gym_agreement": gym_agreement, "gym_model_changes": gym_model_changes, "scaling": scaling,
-            "paper_run": paper_run, "heads_check": heads_check}
+            "paper_run": paper_run, "heads_check": heads_check, "line_search": line_search}
 
 
 DETAILS_PAGE = "benchmarks-details.md"

@@ -82,10 +82,10 @@ def main() -> int:
         environment = {**os.environ, "JAX_COMPILATION_CACHE_DIR": os.path.join(scratch, "cache"),
                        "PYTHONPATH": os.pathsep.join(filter(None, [ROOT, os.environ.get("PYTHONPATH")]))}
         start = time.time()
-        done = subprocess.run(command, capture_output=True, text=True, check=False, env=environment, cwd=ROOT)
+        # The sweep's own output passes through, so that a part cut short still shows how far it came.
+        done = subprocess.run(command, check=False, env=environment, cwd=ROOT)
         wall_s = time.time() - start
         if done.returncode != 0:
-            sys.stderr.write(done.stderr[-4000:])
             raise SystemExit(f"the sweep exited with {done.returncode}")
         results = []
         for name in names:

@@ -77,10 +77,10 @@ def plot_metrics(rows: list[dict[str, Any]], title: str, path: str) -> None:
         logged = [i for i in iterations if by_iteration[i]]
         if logged:
             means = np.stack([np.mean(by_iteration[i], axis=0) for i in logged])  # [iterations, depths]
-            for depth in range(means.shape[1]):
-                if means.shape[1] == 1 or np.any(means[:, depth]):
-                    ax.plot(logged, means[:, depth], label=f"depth {depth}" if means.shape[1] > 1 else None)
-            if means.shape[1] > 1:
+            drawn = [depth for depth in range(means.shape[1]) if means.shape[1] == 1 or np.any(means[:, depth])]
+            for depth in drawn:
+                ax.plot(logged, means[:, depth], label=f"depth {depth}" if means.shape[1] > 1 else None)
+            if means.shape[1] > 1 and drawn:  # a metric zero at every depth (PPO2's reward loss) draws no line
                 ax.legend(fontsize=6)
         ax.set_title(name, fontsize="small")
         ax.tick_params(labelsize=7)

@@ -434,13 +434,15 @@ plots.plot_run(rows, summary, {str(tmp_path / "curve.png")!r})
 result = {{"task": "toy_balance", "algo": "ppn", "depth": 2, "clipping": "grounded", "network": "ppn", "seeds": 2,
           "steps": 200, "curves": plots.runlog.learning_curves(rows)}}
 plots.plot_experiment([result], {str(tmp_path / "experiment.png")!r}, analysis.variant, analysis.variant_order)
-metric_rows = [{{"iteration": i, "seed": s, "loss": 1.0 / i, "policy_loss": [0.1 * i, 0.0]}} for s in (0, 1)
+metric_rows = [{{"iteration": i, "seed": s, "loss": 1.0 / i, "policy_loss": [0.1 * i, 0.0],
+                 "reward_loss": [0.0, 0.0]}} for s in (0, 1)
                for i in (1, 2)]
 plots.plot_metrics(metric_rows, "toy", {str(tmp_path / "metrics.png")!r})
 print(matplotlib.get_backend(), plt.get_fignums())
 """
     done = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, check=True)
     assert done.stdout.split("\n")[-2] == "svg [1]"
+    assert "No artists" not in done.stderr  # a metric zero at every depth draws no line and asks for no legend
     assert (tmp_path / "curve.png").stat().st_size > 0 and (tmp_path / "experiment.png").stat().st_size > 0
     assert (tmp_path / "metrics.png").read_bytes()[:4] == b"\x89PNG"
 
