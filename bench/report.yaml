@@ -332,10 +332,9 @@ runs:
     `python bench/line_search.py --num_envs 64 --calls 3 --out bench/results` on a 2-core CPU (jax 0.10.2,
     mujoco-mjx 4.2.0): each task's raw env step with MJX's line search as it is, a loop of fixed length vmapped over
     the envs, and as a while loop that stops once no env's search goes on. Every task's final observations come
-    out bitwise equal, and the two sides' speeds lie on both sides of each other within this machine's noise: on a
-    CPU a pass costs only its arithmetic. On a GPU each pass is also some 35 kernel launches (the CPU halfcheetah
-    kernel table), and each pass of the while loop waits on its condition, so only a card's table says what it
-    saves there.
+    out bitwise equal, and the ratio column lies on both sides of 1, within this machine's noise. On a GPU each
+    pass is also some 35 kernel launches (the CPU halfcheetah kernel table), and each pass of the while loop waits
+    on its condition, so only a card's table says what it saves there.
   kernels-cpu-hopper-ppn-d2.json: |
     The same count for hopper, same machine and versions: 4 physics steps per env step, each with the same
     solver loop (up to 4 iterations of about 1,820 kernels).
