@@ -333,8 +333,8 @@ runs:
     mujoco-mjx 4.2.0): each task's raw env step with MJX's line search as it is, a loop of fixed length vmapped over
     the envs, and as a while loop that stops once no env's search goes on. Every task's final observations come
     out bitwise equal, and the ratio column lies on both sides of 1, within this machine's noise. On a GPU each
-    pass is also some 35 kernel launches (the CPU halfcheetah kernel table), and each pass of the while loop waits
-    on its condition, so only a card's table says what it saves there.
+    pass is also its kernels' launches (35 in the CPU halfcheetah kernel table's count), and each pass of the while
+    loop waits on its condition, so only a card's table says what it saves there.
   kernels-cpu-hopper-ppn-d2.json: |
     The same count for hopper, same machine and versions: 4 physics steps per env step, each with the same
     solver loop (up to 4 iterations of about 1,820 kernels).
@@ -427,7 +427,8 @@ runs:
   h100-baseline-sweep.json: |
     `python bench/study_run.py configs/sweeps/baseline.yaml --tasks TASK` on an H100, one task at a time, each
     part a `python -m ppn_jax.sweep` process from an empty cache: hopper and walker2d by the code of commit
-    5a3a167 (the heads as one matmul, 1.03 of the heads one by one's speed at this size: the H100 heads tables),
+    5a3a167 (the heads as one matmul, 1.03 of the heads one by one's speed at 64 envs x 15 seeds: the H100 heads
+    tables),
     swimmer by the code with the heads one by one. Each task's three variants, 45 agents (15 for
     inverted_double_pendulum), train in one program; a part's wall time beyond its compile and training is the
     process start, the init program and the evaluations.
