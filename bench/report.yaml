@@ -225,10 +225,9 @@ goals:
         one, 45 agents), each compiled and trained in turn, each of 490 iterations of 32 env steps that follow
         one another. What holds it is the env step of halfcheetah, hopper, walker2d and swimmer: on top of its
         counted kernels, each physics step runs MuJoCo's solver loop, up to 4 iterations (8 for swimmer) of about
-        1,820 kernels with MJX's own line search, 96% of them its 50 passes of fixed length (the CPU halfcheetah
-        table, counted by the code of commit f0cfc2b), while ant's whole env step counts 2,824. The env layer now
-        stops the line search with the batch's longest search (the mechanisms' table), which leaves the rest of
-        each solver iteration and the waits on its loops' conditions.
+        1,820 kernels, 96% of them the line search's 50 passes of fixed length (the CPU halfcheetah table), while
+        ant's whole env step counts 2,824. Stopping the line search with the batch's longest search
+        saves less on the card than those counts suggest (the H100 line-search table).
     - what: "compile of one training program, first start"
       file: h100-ant-paper-run.json
       of: starts.fresh.compile_s
@@ -323,20 +322,26 @@ runs:
     that stay on the device are the levers.
   kernels-cpu-halfcheetah-ppn-d2.json: |
     `python bench/kernels.py --task halfcheetah --algo ppn --depth 2 --seeds 15 --out bench/results` on a 2-core
-    CPU (mujoco-mjx 4.2.0), by the code of commit f0cfc2b, which traced MJX's line search as MJX does: where one
-    env step of the study's slowest tasks went. brax's ant and humanoid set
+    CPU (mujoco-mjx 4.2.0): where one env step of the study's slowest tasks goes. brax's ant and humanoid set
     MuJoCo's solver to one iteration of at most 4 line-search steps; brax's halfcheetah, hopper, walker2d and
     swimmer keep their models' options, up to 4 solver iterations (the data-dependent loop in each physics step)
     of MuJoCo's default 50 line-search steps, which MJX runs as a loop of fixed length 50; vmapped over the envs,
     every pass runs, its result kept only while an env's search goes on. So each solver iteration counts about
-    1,820 kernels, 1,750 of them the line search's, and one env step up to 5 physics steps x 4 iterations of them on top of its counted kernels, against ant's
-    whole step of 2,824 (the CPU PPN table).
+    1,820 kernels, 1,750 of them the line search's, and one env step up to 5 physics steps x 4 iterations of them
+    on top of its counted kernels, against ant's whole step of 2,824 (the CPU PPN table).
   cpu-line-search.json: |
     `python bench/line_search.py --num_envs 64 --calls 3 --out bench/results` on a 2-core CPU (jax 0.10.2,
-    mujoco-mjx 4.2.0): each task's raw env step with MJX's line search as it is, a loop of fixed length vmapped over
-    the envs, and as the env layer traces it, a while loop that stops once no env's search goes on. Every task's
-    final observations come out bitwise equal. The four tasks whose models keep MuJoCo's 50 line-search steps
-    step faster by the ratio column; humanoid and ant, whose line search brax cuts to 4 steps, only a little.
+    mujoco-mjx 4.2.0), by the code of commit cd33da3: each task's raw env step with MJX's line search as it is, a
+    loop of fixed length vmapped over the envs, and as a while loop that stops once no env's search goes on. Every
+    task's final observations come out bitwise equal. The four tasks whose models keep MuJoCo's 50 line-search
+    steps step faster by the ratio column; humanoid and ant, whose line search brax cuts to 4 steps, only a little.
+  h100-line-search.json: |
+    `python bench/line_search.py` on one H100 (jax 0.11.2, mujoco-mjx 3.17.0), by the code of commit cd33da3: the
+    same two sides at the study's 2,880 envs. The card gains less than the CPU: each pass of the while loop waits
+    for its condition to reach the host before the next is launched, which the fixed loop's passes do not. Of the four tasks with 50
+    line-search steps, hopper is level; humanoid and ant, with 4, step slower. On the card the two programs'
+    final observations differ in float rounding for four tasks: XLA compiles the while loop's body otherwise
+    than the scan's.
   kernels-cpu-hopper-ppn-d2.json: |
     The same count for hopper, same machine and versions: 4 physics steps per env step, each with the same
     solver loop (up to 4 iterations of about 1,820 kernels).
@@ -458,7 +463,7 @@ levers: |
   | the policy, value and reward heads as one matmul (their kernels side by side, zeros where the action meets the policy and value columns) | removed: the heads are evaluated one by one | it took kernels off the minibatch step (the CPU PPN tables, one matmul against heads one by one; on an H200 with the flat optimiser together, the H200 PPN tables), but timed on an H100 against the heads one by one in one process (`bench/heads_check.py` of commit 5a3a167: the two H100 heads tables) it ran PPN d=2 at 1.03 of their speed in the paper setting, below the tenth of the paper run that a mechanism kept for speed must save, and at 0.77 in the throughput setting | off |
   | the update's metrics summed in the minibatch and epoch loops' carries instead of stacked per step and averaged after | not kept | kernels of ant, PPN d=2 on an H100 by the code of commit 2e72b26 against the same count of the code before it: the two H100 count tables, 78 against 73 kernels per minibatch step and 61,437 against 59,827 per iteration (2.6%), well below that bar; the same parameters and metrics, bitwise, on a CPU | off |
   | a sweep's next program compiled into the compilation cache on a thread while one trains (`runner.compile_ahead`) | on an accelerator, in a one-process sweep without `--minutes` | not yet timed on a card (the H100 sweep table's parts, one task each, predate it, and a part of one task has nothing to compile ahead); a test checks that the next start then compiles nothing new. What it can save: each later program's compile, 53.1 s for hopper and 68.2 s for walker2d in that table | always |
-  | MJX's line search traced as a while loop that stops once no env's search goes on, for MJX's loop of fixed length (`envs.early_stop_line_search`) | always, in every env step and reset of the env layer | the CPU line-search table (`bench/line_search.py`): every task's final observations bitwise equal, and the tasks whose models keep MuJoCo's 50 line-search steps (halfcheetah, hopper, walker2d, swimmer) step faster by its ratio column; tests check a toy search and hopper's steps against MJX's own loop, to the bit. It aims at the whole study, which these four tasks hold, not at the paper run: ant's line search is 4 steps | always |
+  | MJX's line search as a while loop that stops once no env's search goes on, for MJX's loop of fixed length (`bench/line_search.py`) | not kept | the H100 line-search table, at the study's 2,880 envs: faster on three of the four tasks whose models keep MuJoCo's 50 line-search steps (their env steps hold most of the study), level on hopper, slower on humanoid and ant (4 steps), and not bitwise on the card; the CPU line-search table: bitwise equal, and faster on those four tasks. It would patch a private MJX function for a small part of the study, none of the paper run (ant's line search is 4 steps) | off |
   | nothing compiled at a start but the run's programs (seeds become keys inside the programs, settings are numpy scalars) | always | the test suite checks that a sweep's start and resume compile only the init, the training chunk and the evaluations; a cached start of `python train.py --task ant --seeds 15 --total_steps 20480 --eval_episodes 0` on an H200 (jax 0.11.2): 37.4 s compile first, 5.3 s from the cache; on a 2-core CPU (jax 0.10.2), `python train.py --task ant --seeds 15 --total_steps 2048 --iterations_per_chunk 1 --eval_episodes 0` twice: 50.1 s, then 1.8 s | always |
   | one program for every run length (`total_steps` is a program argument) | always | 2-core CPU (jax 0.10.2), `python train.py --task inverted_pendulum --seeds 2 --num_envs 16 --num_minibatches 4 --iterations_per_chunk 2 --eval_episodes 0 --total_steps 4096`, then a resume to 8192 and a new run of 12288: compiled in 65.5, 56.9 and 50.5 s before, 71.0, 3.7 and 3.1 s after | always |
   | every step's fresh states (`reset_states: every_step`) made in one batched reset before the rollout's loop, from the keys each step would split | always; unroll_length x num_envs states held in memory | kernels of ant, PPN d=2 on a 2-core CPU and on an H200: the CPU and the H200 PPN tables, one batched reset against a reset per step; timed on an H200, `python bench/paper_run.py --task ant` by the code with and without it on one machine: the two H200 paper-run tables (a few percent of training). Not bitwise: XLA fuses a batched reset with its consumers otherwise, so results differ in float rounding (tested against a reset per step); a 5-seed check on two tasks: its learning-check table | always |

@@ -5,20 +5,13 @@ Every task (`tasks.py` names them) is an object with brax's `Env` interface: `re
 tasks brax lacks and the adapter for MuJoCo Playground live in `mjx_envs.py`; here lives `toy_balance`, a cheap
 pure-JAX task for tests and smoke runs, which needs neither brax nor MuJoCo (so a toy run does not import them).
 
-The layer traces MJX's line search as a while loop that ends with the batch's longest search
-(`early_stop_line_search`): the same results to the bit as MJX's loop of fixed length, in fewer passes.
-
 The layer keeps *termination* (the episode really ended: no bootstrap) and *truncation* (the time limit cut it:
 bootstrap from the true last observation) apart, and resets each finished env with a fresh random initial state.
 """
 
 from __future__ import annotations
 
-import contextlib
 import functools
-import sys
-import threading
-from collections.abc import Iterator
 from typing import Any, Protocol
 
 import jax
@@ -147,56 +140,6 @@ class StepResult:
     finished_length: jax.Array  # length of the episode that ended here, 0 elsewhere
 
 
-def line_search_to_the_last(cond_fun, body_fun, init_val, max_iter):
-    """MJX's `_while_loop_scan` (at most `max_iter` passes of `body_fun` while `cond_fun` holds, an env's value
-    left alone once its own test fails) as a while loop, which vmapped runs until no env's test holds."""
-
-    def go_on(carry):
-        _, holds, passes = carry
-        return holds & (passes < max_iter)
-
-    def one_pass(carry):
-        value, _, passes = carry
-        value = body_fun(value)
-        return value, cond_fun(value), passes + 1
-
-    return jax.lax.while_loop(go_on, one_pass, (init_val, cond_fun(init_val), 0))[0]
-
-
-_swap_lock = threading.Lock()
-_swap_depth = 0  # how many traces are inside early_stop_line_search now
-_mjx_loop = None  # MJX's own `_while_loop_scan` while the swap holds it
-
-
-@contextlib.contextmanager
-def early_stop_line_search() -> Iterator[None]:
-    """While inside, MJX traces its line search as `line_search_to_the_last` instead of its `lax.scan` of
-    `opt.ls_iterations` passes around a `lax.cond`.
-
-    Vmapped over the envs, MJX's cond becomes a select, so every pass (MuJoCo's default 50) runs for every env; the
-    while loop keeps each env's value once its own search ends, as the select does, so every env's result is the
-    same to the bit, and stops after the batch's longest search. MJX keeps the scan so that reverse-mode autodiff
-    goes through the solver; nothing here differentiates through a step, and the scan is back on leaving (a count,
-    so that steps traced on several threads at once all see the while loop). Without MJX imported, nothing to do.
-    """
-    global _swap_depth, _mjx_loop
-    solver = sys.modules.get("mujoco.mjx._src.solver")
-    if solver is None:
-        yield
-        return
-    with _swap_lock:
-        if _swap_depth == 0:
-            _mjx_loop, solver._while_loop_scan = solver._while_loop_scan, line_search_to_the_last
-        _swap_depth += 1
-    try:
-        yield
-    finally:
-        with _swap_lock:
-            _swap_depth -= 1
-            if _swap_depth == 0:
-                solver._while_loop_scan = _mjx_loop
-
-
 # reset and fresh_states are jitted (inlined where they are traced): called eagerly, an MJX reset runs op by op,
 # which on a CPU first compiles every op on its own (about a minute for swimmer).
 @functools.partial(jax.jit, static_argnums=(0, 2))
@@ -212,8 +155,7 @@ def reset(env: Env, key: jax.Array, num_envs: int) -> EnvState:
 @functools.partial(jax.jit, static_argnums=(0, 2))
 def fresh_states(env: Env, key: jax.Array, num_envs: int) -> Any:
     """New random initial states [E] for the envs whose episodes end (`step`'s `fresh`)."""
-    with early_stop_line_search():
-        return _strong(jax.vmap(env.reset)(jax.random.split(key, num_envs)))
+    return _strong(jax.vmap(env.reset)(jax.random.split(key, num_envs)))
 
 
 def step(
@@ -224,8 +166,7 @@ def step(
 
     A terminal step that also hits the time limit counts as a termination (nothing to bootstrap).
     """
-    with early_stop_line_search():
-        stepped = _strong(jax.vmap(env.step)(state.inner, action))
+    stepped = _strong(jax.vmap(env.step)(state.inner, action))
     steps = state.steps + 1
     terminated = stepped.done > 0
     truncated = (steps >= episode_length) & ~terminated

@@ -341,9 +341,21 @@ def test_study_run_times_a_sweep_and_its_parts_sum_once_every_task_is_timed(tmp_
     assert elsewhere["wall_s"] is None and len(elsewhere["parts"]) == 1  # another card's parts are not summed
 
 
-def test_the_line_search_bench_times_both_loops(tmp_path):
+def test_the_line_search_stopped_early_keeps_every_envs_result(tmp_path):
     sys.path.insert(0, os.path.join(ROOT, "bench"))
+    import jax
+    import jax.numpy as jnp
+    from line_search import solver, while_loop_to_the_last
     from report import line_search
+
+    # A toy search per env: halve x until it is below the env's bound, at most 6 passes.
+    def searched(loop, x, bound):
+        return loop(lambda v: v > bound, lambda v: v / 2, x, 6)
+
+    x, bound = jnp.array([1.0, 5.0, 300.0]), jnp.array([2.0, 1.0, 1.0])
+    fixed = jax.vmap(lambda a, b: searched(solver._while_loop_scan, a, b))(x, bound)
+    early = jax.vmap(lambda a, b: searched(while_loop_to_the_last, a, b))(x, bound)
+    assert fixed.tolist() == early.tolist() == [1.0, 0.625, 300.0 / 64]
 
     result = subprocess.run(
         [sys.executable, os.path.join(ROOT, "bench/line_search.py"), "--tasks", "hopper", "--num_envs", "4", "--steps",

@@ -8,7 +8,7 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from ppn_jax import Config, envs, make_train, quiet, rollout, tasks
+from ppn_jax import Config, envs, make_train, rollout, tasks
 
 
 def test_truncation_reports_the_true_last_observation_and_resets():
@@ -125,44 +125,3 @@ def test_a_toy_run_imports_neither_brax_nor_mujoco():
     result = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, timeout=300)
     assert result.returncode == 0, result.stderr[-2000:]
     assert result.stdout.strip() == "[]"
-
-
-def test_the_early_stopped_line_search_keeps_every_envs_result_and_gives_mjx_its_loop_back():
-    with quiet.mjx_import():
-        from mujoco.mjx._src import solver
-    mjx_loop = solver._while_loop_scan
-
-    # A toy search per env: halve x until it is below the env's bound, at most 6 passes.
-    def searched(x, bound):
-        return solver._while_loop_scan(lambda v: v > bound, lambda v: v / 2, x, 6)
-
-    x, bound = jnp.array([1.0, 5.0, 300.0]), jnp.array([2.0, 1.0, 1.0])
-    fixed = jax.vmap(searched)(x, bound)
-    with envs.early_stop_line_search():
-        with envs.early_stop_line_search():  # nested, as a step traced inside a traced reset
-            pass
-        assert solver._while_loop_scan is envs.line_search_to_the_last
-        jaxpr = str(jax.make_jaxpr(jax.vmap(searched))(x, bound))
-        early = jax.vmap(searched)(x, bound)
-    assert solver._while_loop_scan is mjx_loop
-    assert "while" in jaxpr and "scan" not in jaxpr
-    assert fixed.tolist() == early.tolist() == [1.0, 0.625, 300.0 / 64]
-
-
-@pytest.mark.full
-def test_mjx_steps_with_the_early_stopped_line_search_equal_mjxs_own_to_the_bit():
-    """hopper keeps MuJoCo's 50 line-search passes; the env layer traces its steps with the while loop."""
-    env = tasks.make_env("hopper")
-    state = envs.reset(env, jax.random.PRNGKey(0), 4)
-    actions = jax.random.uniform(jax.random.PRNGKey(1), (3, 4, env.action_size), minval=-1.0, maxval=1.0)
-
-    def steps(inner):
-        return jax.lax.scan(lambda s, a: (jax.vmap(env.step)(s, a), None), inner, actions)[0].obs
-
-    own = jax.jit(steps).lower(state.inner)
-    with envs.early_stop_line_search():
-        early = jax.jit(steps).lower(state.inner)
-    np.testing.assert_array_equal(early.compile()(state.inner), own.compile()(state.inner))
-    layer = jax.make_jaxpr(lambda s: envs.step(env, s, actions[0], s.inner, episode_length=1000))(state)
-    assert "length=50" in str(jax.make_jaxpr(steps)(state.inner))  # MJX's scan over the line search's passes
-    assert "length=50" not in str(layer)
