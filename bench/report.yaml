@@ -226,8 +226,10 @@ goals:
         one another. What holds it is the env step of halfcheetah, hopper, walker2d and swimmer: on top of its
         counted kernels, each physics step runs MuJoCo's solver loop, up to 4 iterations (8 for swimmer) of about
         1,820 kernels, 96% of them the line search's 50 passes of fixed length (the CPU halfcheetah table), while
-        ant's whole env step counts 2,824. Stopping the line search with the batch's longest search
-        saves less on the card than those counts suggest (the H100 line-search table).
+        ant's whole env step counts 2,824. At the raw simulator's rates in the H100 line-search table (MJX's loop,
+        2,880 envs, random actions), the 45 agents' 1M steps each of those four tasks take most of the goal's 20
+        minutes before anything is learned or compiled. Stopping the line search with the batch's longest search
+        saves less on the card than the kernel counts suggest (the same table).
     - what: "compile of one training program, first start"
       file: h100-ant-paper-run.json
       of: starts.fresh.compile_s
