@@ -4,8 +4,9 @@ MJX runs each solver iteration's line search as a `lax.scan` of the model's `ls_
 default 50; brax's ant and humanoid set 4) whose body is a `lax.cond` on the search's own stopping test. Vmapped
 over the envs, that cond becomes a select: every pass runs for every env, its result kept only while that env's
 search goes on. A `lax.while_loop` with the same body and test, vmapped, also keeps each env's carry once its own
-test fails, so every env's result stays the same, and it stops after the batch's longest search instead of after
-all passes; each pass then waits on its loop's condition.
+test fails, so every env's result stays the same (on a GPU up to float rounding, as XLA compiles the while loop's
+body otherwise than the scan's), and it stops after the batch's longest search instead of after all passes; each
+pass then waits on its loop's condition.
 
 For each task: raw env steps per second (random actions in [-1, 1], `--num_envs` envs, `--steps` env steps in one
 `lax.scan` from reset states; the median of `--rounds` timings of `--calls` calls each, after a warm-up call, the
