@@ -437,8 +437,7 @@ runs:
     `python bench/study_run.py configs/sweeps/baseline.yaml --tasks TASK` on an H100, one task at a time, each
     part a `python -m ppn_jax.sweep` process from an empty cache: hopper and walker2d by the code of commit
     5a3a167 (the heads as one matmul, 1.03 of the heads one by one's speed at 64 envs x 15 seeds: the H100 heads
-    tables),
-    swimmer by the code with the heads one by one. Each task's three variants, 45 agents (15 for
+    tables), swimmer by the code with the heads one by one. Each task's three variants, 45 agents (15 for
     inverted_double_pendulum), train in one program; a part's wall time beyond its compile and training is the
     process start, the init program and the evaluations.
   kernels-NVIDIA_H100_80GB_HBM3-ant-ppn-d2-one-matmul.json: |
