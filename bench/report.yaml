@@ -227,7 +227,7 @@ goals:
         counted kernels, each physics step runs MuJoCo's solver loop, up to 4 iterations (8 for swimmer) of about
         1,820 kernels, 96% of them the line search's 50 passes of fixed length (the CPU halfcheetah table), while
         ant's whole env step counts 2,824. At the raw simulator's rates in the H100 line-search table (MJX's loop,
-        2,880 envs, random actions), the 45 agents' 1M steps each of those four tasks take most of the goal's 20
+        2,880 envs, random actions), those four tasks' 45 agents x 1M steps take, together, most of the goal's 20
         minutes before anything is learned or compiled. Stopping the line search with the batch's longest search
         saves less on the card than the kernel counts suggest (the same table).
     - what: "compile of one training program, first start"
@@ -339,11 +339,11 @@ runs:
     steps step faster by the ratio column; humanoid and ant, whose line search brax cuts to 4 steps, only a little.
   h100-line-search.json: |
     `python bench/line_search.py` on one H100 (jax 0.11.2, mujoco-mjx 3.17.0), by the code of commit cd33da3: the
-    same two sides at the study's 2,880 envs. The card gains less than the CPU: each pass of the while loop waits
-    for its condition to reach the host before the next is launched, which the fixed loop's passes do not. Of the four tasks with 50
-    line-search steps, hopper is level; humanoid and ant, with 4, step slower. On the card the two programs'
-    final observations differ in float rounding for four tasks: XLA compiles the while loop's body otherwise
-    than the scan's.
+    same two sides at the study's 2,880 envs. The card gains less than the CPU, and on the card each pass of the
+    while loop waits for its condition to reach the host before the next is launched, which the fixed loop's
+    passes do not. Of the four tasks with 50 line-search steps, hopper is level; humanoid and ant, with 4, step
+    slower. On the card the two programs' final observations differ in float rounding for four tasks: XLA
+    compiles the while loop's body otherwise than the scan's.
   kernels-cpu-hopper-ppn-d2.json: |
     The same count for hopper, same machine and versions: 4 physics steps per env step, each with the same
     solver loop (up to 4 iterations of about 1,820 kernels).
