@@ -34,6 +34,7 @@ import numpy as np
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 sys.path.insert(0, ROOT)
 
+import report  # noqa: E402
 from throughput import card_name, raw_simulator, steady_seconds  # noqa: E402
 
 from ppn_jax import quiet, runlog, tasks  # noqa: E402
@@ -115,12 +116,8 @@ def main() -> int:
         print(f"{task}: {row}", file=sys.stderr, flush=True)
         with open(path, "w") as f:  # a run cut short keeps the tasks it timed
             json.dump(result, f, indent=2)
-    print(f"\n{result['device_kind']}, jax {jax.__version__}: env steps/s at {args.num_envs} envs")
-    print("| task | ls_iterations | MJX's loop | early stop | ratio | final observations |")
-    for task, row in result["tasks"].items():
-        same = "bitwise equal" if row["bitwise_equal"] else "differ"
-        print(f"| {task} | {row['ls_iterations']} | {row['fixed_sps']:,.0f} | {row['early_stop_sps']:,.0f} | "
-              f"{row['early_stop_sps'] / row['fixed_sps']:.2f} | {same} |")
+    title, table = report.line_search(result)  # the benchmarks page's table of this result
+    print("\n".join(["", title, "", *table]))
     print(path)
     return 0
 
